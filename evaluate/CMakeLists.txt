@@ -1,0 +1,3 @@
+add_library(tracemet_evaluate step_height.cpp)
+target_include_directories(tracemet_evaluate PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(tracemet_evaluate PUBLIC tracemet_geometry tracemet_core)

@@ -1,0 +1,24 @@
+// PLY point clouds. Written as binary little-endian with
+//   double x, y, z (mm); int frame; float u, v, sigma_px  (extras when the cloud has them)
+// and an obj_info/comment header naming the producer. The reader accepts ASCII and binary
+// little-endian files with vertex x, y, z of type float or double and ignores other elements
+// and properties it does not know (e.g. range_grid of the Stanford scans), tolerating CRLF.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "geometry/point_cloud.h"
+
+namespace tracemet {
+
+// Serialises to PLY bytes. `comments` become "comment ..." header lines.
+[[nodiscard]] std::string encode_ply(const PointCloud& cloud,
+                                     const std::vector<std::string>& comments = {});
+// Atomic write of encode_ply.
+void write_ply(const std::string& path, const PointCloud& cloud,
+               const std::vector<std::string>& comments = {});
+// InputError "<path>: header line N: ..." for malformed files.
+[[nodiscard]] PointCloud read_ply(const std::string& path);
+
+}  // namespace tracemet

@@ -1,0 +1,2 @@
+add_library(tracemet_triangulate sensor.cpp triangulate.cpp)
+target_link_libraries(tracemet_triangulate PUBLIC tracemet_camera tracemet_geometry tracemet_core)

@@ -1,0 +1,1 @@
+tracemet_add_test(core core_test LABELS unit LIBS tracemet_core)

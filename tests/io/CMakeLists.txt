@@ -1,0 +1,1 @@
+tracemet_add_test(io io_test LABELS unit LIBS tracemet_io opencv_core)

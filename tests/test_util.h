@@ -1,0 +1,42 @@
+// Helpers shared by the test suites.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include "core/random.h"
+
+namespace tracemet::test {
+
+// Seed derived from the running test's full name, so a failure is reproducible from its name
+// alone (PoseLib/COLMAP practice).
+inline std::uint64_t seed_from_test_name() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  return seed_from_name(std::string(info->test_suite_name()) + "." + info->name());
+}
+
+// A fresh, empty scratch directory for the running test, under the build tree.
+inline std::filesystem::path scratch_dir() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const char* bin = std::getenv("TRACEMET_BINARY_DIR");
+  std::filesystem::path root = bin ? std::filesystem::path(bin) / "test-scratch"
+                                   : std::filesystem::temp_directory_path() / "tracemet-test";
+  std::filesystem::path dir =
+      root / (std::string(info->test_suite_name()) + "." + info->name());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+// ../shared/data next to the project root, or empty when absent (tests then GTEST_SKIP).
+inline std::filesystem::path shared_data_dir() {
+  std::filesystem::path p = std::filesystem::path(TRACEMET_SOURCE_DIR) / ".." / "shared" / "data";
+  std::error_code ec;
+  return std::filesystem::is_directory(p, ec) ? p : std::filesystem::path();
+}
+
+}  // namespace tracemet::test
