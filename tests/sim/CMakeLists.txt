@@ -1,0 +1,5 @@
+tracemet_add_test(sim artefact_test LABELS unit LIBS tracemet_sim)
+tracemet_add_test(sim config_test LABELS unit LIBS tracemet_sim)
+tracemet_add_test(sim render_test LABELS unit LIBS tracemet_sim opencv_core)
+tracemet_add_test(sim render_accuracy_test LABELS accuracy LIBS tracemet_sim)
+tracemet_add_test(sim scan_test LABELS unit LIBS tracemet_sim tracemet_io tracemet_triangulate)
