@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.20)
-# C is enabled because PCL's VTK config needs MPI::MPI_C (see shared PITFALLS).
+# C is enabled for the PCL adapters to come: PCL's VTK config needs MPI::MPI_C (PITFALLS.md).
 project(tracemet VERSION 0.1.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 17)
@@ -41,6 +41,7 @@ add_subdirectory(lib/camera)
 add_subdirectory(lib/io)
 add_subdirectory(lib/stripe)
 add_subdirectory(lib/triangulate)
+add_subdirectory(lib/calib)
 add_subdirectory(acquire)
 add_subdirectory(evaluate)
 add_subdirectory(tools)

@@ -1,5 +1,6 @@
 #include "evaluate/step_height.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 
@@ -90,8 +91,11 @@ StepHeightSummary measure_step_heights(const std::vector<Eigen::Vector3d>& point
   // Histogram of heights; levels are runs of populated bins separated by gaps.
   const double lo = *std::min_element(h.begin(), h.end());
   const double hi = *std::max_element(h.begin(), h.end());
-  const int bins = static_cast<int>(std::ceil((hi - lo) / options.level_bin_mm)) + 1;
-  if (bins > 10'000'000) throw NumericalError("step heights: height range too large to bin");
+  const double bin_count = std::ceil((hi - lo) / options.level_bin_mm) + 1;
+  if (!(bin_count <= 10'000'000))
+    throw NumericalError("step heights: the height range " + std::to_string(hi - lo) +
+                         " mm is too large to bin (far outliers in the cloud?)");
+  const int bins = static_cast<int>(bin_count);
   std::vector<std::size_t> hist(bins, 0);
   for (double x : h) ++hist[static_cast<int>((x - lo) / options.level_bin_mm)];
   const std::size_t min_count =
@@ -136,18 +140,39 @@ StepHeightSummary measure_step_heights(const std::vector<Eigen::Vector3d>& point
     for (const auto& p : lp) c += p;
     centroids.push_back(c / static_cast<double>(lp.size()));
   }
-  Eigen::Vector3d axis = centroids.back() - centroids.front();
-  axis -= axis.dot(ref.normal) * ref.normal;
-  if (axis.norm() < 1e-9) axis = ref.normal.unitOrthogonal();
+  // The step axis (in-plane direction across the edges) by Fisher's discriminant of the
+  // levels: the within-level scatter is large along the edges and small across them, so
+  // S_w⁻¹·Σ(μ_{k+1} − μ_k) points across the edges even when the levels were scanned at an
+  // angle (their centroids then drift along the edges, and the centroid line is not the axis).
+  const Eigen::Vector3d e1 = ref.normal.unitOrthogonal();
+  const Eigen::Vector3d e2 = ref.normal.cross(e1);
+  Eigen::Matrix2d within = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d mean_step = Eigen::Vector2d::Zero();
+  for (std::size_t k = 0; k < level_pts.size(); ++k) {
+    const Eigen::Vector2d c(e1.dot(centroids[k]), e2.dot(centroids[k]));
+    for (const auto& p : level_pts[k]) {
+      const Eigen::Vector2d q = Eigen::Vector2d(e1.dot(p), e2.dot(p)) - c;
+      within += q * q.transpose();
+    }
+    if (k + 1 < level_pts.size())
+      mean_step += Eigen::Vector2d(e1.dot(centroids[k + 1] - centroids[k]),
+                                   e2.dot(centroids[k + 1] - centroids[k]));
+  }
+  Eigen::Vector2d w = within.ldlt().solve(mean_step);
+  if (!w.allFinite() || w.norm() < 1e-300) w = mean_step;
+  Eigen::Vector3d axis = w.x() * e1 + w.y() * e2;
+  if (axis.norm() < 1e-12) axis = e1;
   axis.normalize();
 
   for (std::size_t k = 0; k < level_pts.size(); ++k) {
     auto& lp = level_pts[k];
-    double smin = 1e300, smax = -1e300;
-    for (const auto& p : lp) {
-      smin = std::min(smin, axis.dot(p));
-      smax = std::max(smax, axis.dot(p));
-    }
+    // Extent along the axis from the 0.5 % and 99.5 % quantiles, so that a few stray points
+    // (edge artefacts binned into this level) do not move the trimmed interior.
+    std::vector<double> s_along(lp.size());
+    for (std::size_t i = 0; i < lp.size(); ++i) s_along[i] = axis.dot(lp[i]);
+    std::sort(s_along.begin(), s_along.end());
+    const double smin = s_along[static_cast<std::size_t>(0.005 * (s_along.size() - 1))];
+    const double smax = s_along[static_cast<std::size_t>(0.995 * (s_along.size() - 1))];
     std::vector<Eigen::Vector3d> inner;
     for (const auto& p : lp) {
       const double s = axis.dot(p);

@@ -44,13 +44,15 @@ struct StepJump {
 };
 
 struct StepHeightSummary {
-  std::string status = "not run";    // "ok" or the reason it failed
+  std::string status = "not run";    // "ok" when returned by measure_step_heights
   std::vector<StepLevel> levels;     // sorted by height, lowest first
   std::vector<StepJump> jumps;       // between consecutive levels
   Eigen::Vector3d up = Eigen::Vector3d::UnitZ();  // unit normal of the reference plane
 };
 
-// Throws NumericalError when fewer than two levels are found.
+// Throws InputError for invalid options and NumericalError (with the reason) when the cloud has
+// fewer than 100 points, no reference plane is found, fewer than two levels are found, a level
+// has fewer than 10 points away from its edges, or the height range cannot be binned.
 [[nodiscard]] StepHeightSummary measure_step_heights(const std::vector<Eigen::Vector3d>& points,
                                                      const StepHeightOptions& options = {});
 

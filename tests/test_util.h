@@ -19,12 +19,17 @@ inline std::uint64_t seed_from_test_name() {
   return seed_from_name(std::string(info->test_suite_name()) + "." + info->name());
 }
 
+// The build tree (ctest sets TRACEMET_BINARY_DIR; a test binary run by hand falls back to the
+// current directory).
+inline std::filesystem::path binary_dir() {
+  const char* bin = std::getenv("TRACEMET_BINARY_DIR");
+  return bin ? std::filesystem::path(bin) : std::filesystem::current_path();
+}
+
 // A fresh, empty scratch directory for the running test, under the build tree.
 inline std::filesystem::path scratch_dir() {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  const char* bin = std::getenv("TRACEMET_BINARY_DIR");
-  std::filesystem::path root = bin ? std::filesystem::path(bin) / "test-scratch"
-                                   : std::filesystem::temp_directory_path() / "tracemet-test";
+  const std::filesystem::path root = binary_dir() / "test-scratch";
   std::filesystem::path dir =
       root / (std::string(info->test_suite_name()) + "." + info->name());
   std::filesystem::remove_all(dir);

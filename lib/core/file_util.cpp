@@ -24,24 +24,49 @@ std::string read_file(const std::string& path) {
   return os.str();
 }
 
-void write_file_atomic(const std::string& path, const std::string& bytes) {
-  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw IoError(path + ": cannot open for writing (" + std::strerror(errno) + ")");
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.flush();
-    if (!out) {
-      out.close();
-      std::remove(tmp.c_str());
-      throw IoError(path + ": write failed (disk full?)");
-    }
+namespace {
+
+std::string temporary_name(const std::string& path) {
+  return path + ".tmp-" + std::to_string(::getpid());
+}
+
+// Writes `bytes` completely to `tmp`; IoError naming `path` on failure (tmp removed).
+void write_temporary(const std::string& path, const std::string& tmp, const std::string& bytes) {
+  std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+  if (!out) throw IoError(path + ": cannot open for writing (" + std::strerror(errno) + ")");
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  out.flush();
+  if (!out) {
+    out.close();
+    std::remove(tmp.c_str());
+    throw IoError(path + ": write failed (disk full?)");
   }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw IoError(path + ": cannot move the finished file into place");
+}
+
+}  // namespace
+
+void write_file_atomic(const std::string& path, const std::string& bytes) {
+  write_files_atomic({{path, bytes}});
+}
+
+void write_files_atomic(const std::vector<std::pair<std::string, std::string>>& path_and_bytes) {
+  std::vector<std::string> written;
+  try {
+    for (const auto& [path, bytes] : path_and_bytes) {
+      write_temporary(path, temporary_name(path), bytes);
+      written.push_back(temporary_name(path));
+    }
+  } catch (...) {
+    for (const auto& tmp : written) std::remove(tmp.c_str());
+    throw;
+  }
+  for (const auto& [path, bytes] : path_and_bytes) {
+    std::error_code ec;
+    fs::rename(temporary_name(path), path, ec);
+    if (ec) {
+      for (const auto& [p, b] : path_and_bytes) fs::remove(temporary_name(p), ec);
+      throw IoError(path + ": cannot move the finished file into place");
+    }
   }
 }
 

@@ -4,6 +4,8 @@
 
 #include <filesystem>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace tracemet {
 
@@ -14,6 +16,12 @@ namespace tracemet {
 // old file or the complete new one. Creates no directories. IoError on failure (the temporary
 // file is removed).
 void write_file_atomic(const std::string& path, const std::string& bytes);
+
+// Writes several files so that a failure leaves none of them changed: every file is first
+// written completely under a temporary name (this is where a full disk or a missing directory
+// fails, and then all temporaries are removed), and only then are they renamed into place.
+// IoError naming the file that failed.
+void write_files_atomic(const std::vector<std::pair<std::string, std::string>>& path_and_bytes);
 
 // A directory that is built under a temporary name next to its final path and renamed into
 // place by commit(). If commit() is never called (an exception escaped), the destructor

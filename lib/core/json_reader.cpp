@@ -12,6 +12,9 @@ namespace tracemet {
 Json parse_json(const std::string& text, const std::string& source_name) {
   try {
     return Json::parse(text);
+  } catch (const Json::out_of_range& e) {
+    // e.g. a number beyond the range of double (1e400)
+    throw InputError(source_name + ": a value is out of range (" + e.what() + ")");
   } catch (const Json::parse_error& e) {
     // Convert the byte offset into line:column so the user can find the spot.
     const std::size_t offset = std::min<std::size_t>(e.byte == 0 ? 0 : e.byte - 1, text.size());
@@ -29,12 +32,35 @@ Json parse_json(const std::string& text, const std::string& source_name) {
     if (pos != std::string::npos) reason = reason.substr(pos);
     throw InputError(source_name + ":" + std::to_string(line) + ":" + std::to_string(column) +
                      ": invalid JSON (" + reason + ")");
+  } catch (const Json::exception& e) {
+    throw InputError(source_name + ": invalid JSON (" + e.what() + ")");
   }
 }
 
 Json read_json_file(const std::string& path) { return parse_json(read_file(path), path); }
 
+namespace {
+// nlohmann writes NaN and infinity as null: a result must never silently lose a value.
+void check_finite(const Json& j, const std::string& path) {
+  if (j.is_number_float() && !std::isfinite(j.get<double>()))
+    throw Error("internal: non-finite number at " + (path.empty() ? "/" : path) +
+                " cannot be written as JSON");
+  if (j.is_object())
+    for (auto it = j.begin(); it != j.end(); ++it) check_finite(it.value(), path + "/" + it.key());
+  if (j.is_array())
+    for (std::size_t i = 0; i < j.size(); ++i) check_finite(j[i], path + "/" + std::to_string(i));
+}
+}  // namespace
+
+std::string schema_of(const Json& json) {
+  if (!json.is_object()) return "";
+  const auto it = json.find("schema");
+  if (it == json.end() || !it->is_string()) return "";
+  return it->get<std::string>();
+}
+
 std::string dump_json(const Json& json) {
+  check_finite(json, "");
   try {
     return json.dump(2) + "\n";
   } catch (const Json::type_error& e) {

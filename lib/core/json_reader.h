@@ -16,11 +16,15 @@ using Json = nlohmann::json;
 // Parses `text`; on failure throws InputError "<source_name>:<line>:<column>: <reason>".
 [[nodiscard]] Json parse_json(const std::string& text, const std::string& source_name);
 
+// The "schema" member of an object, or "" when absent or not a string (never throws).
+[[nodiscard]] std::string schema_of(const Json& json);
+
 // Reads and parses a JSON file. IoError if it cannot be read, InputError if it is not JSON.
 [[nodiscard]] Json read_json_file(const std::string& path);
 
 // Serialises with 2-space indentation and a final newline (the on-disk form of every JSON
-// file tracemet writes). Non-finite numbers are an InternalError: JSON cannot hold them.
+// file tracemet writes). A non-finite number anywhere is a tracemet::Error ("internal"): JSON
+// cannot hold it, and nlohmann would silently write null.
 [[nodiscard]] std::string dump_json(const Json& json);
 
 // Reads the members of one JSON object. Every accessor records the key as consumed; finish()

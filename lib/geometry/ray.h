@@ -1,4 +1,6 @@
-// A ray p(t) = origin + t * direction, t >= 0, |direction| = 1. Units: mm.
+// A ray p(t) = origin + t * direction, |direction| = 1, mm. Central cameras use t > 0 only;
+// telecentric viewing rays are lines (the camera-frame origin along z is arbitrary), so their
+// users accept any t.
 #pragma once
 
 #include <Eigen/Core>

@@ -167,6 +167,19 @@ PointCloud read_ply(const std::string& path) {
       if (n == "v") iv = k;
       if (n == "sigma_px") isig = k;
     }
+    // Never trust a header count: each record needs at least its fixed-size bytes (binary) or
+    // two characters per property (ASCII), so a count the file cannot hold is an error before
+    // any allocation.
+    {
+      std::size_t min_record = 0;
+      for (const auto& p : e.properties)
+        min_record += ascii ? 2 : static_cast<std::size_t>(type_size(
+                                      p.count_type.empty() ? p.type : p.count_type, path));
+      const std::size_t remaining = bytes.size() - std::min(bytes.size(), pos);
+      if (min_record > 0 && e.count > remaining / min_record)
+        throw InputError(path + ": element " + e.name + " declares " + std::to_string(e.count) +
+                         " records but the file is too short to hold them (truncated?)");
+    }
     if (is_vertex) {
       if (ix < 0 || iy < 0 || iz < 0) throw InputError(path + ": vertex element lacks x, y, z");
       have_vertex = true;
@@ -187,7 +200,8 @@ PointCloud read_ply(const std::string& path) {
         if (ascii) {
           if (!p.count_type.empty()) {
             double n = 0;
-            if (!(ascii_stream >> n) || n < 0) throw InputError(where + ": truncated list");
+            if (!(ascii_stream >> n) || n < 0 || n > static_cast<double>(bytes.size()))
+              throw InputError(where + ": truncated list or invalid list length");
             for (long long j = 0; j < static_cast<long long>(n); ++j) {
               double dummy;
               if (!(ascii_stream >> dummy)) throw InputError(where + ": truncated list");
@@ -202,8 +216,10 @@ PointCloud read_ply(const std::string& path) {
             if (pos + cs > bytes.size()) throw InputError(where + ": file is truncated");
             const double n = read_binary_scalar(bytes.data() + pos, p.count_type);
             pos += cs;
+            if (n < 0 || n > static_cast<double>(bytes.size()))
+              throw InputError(where + ": invalid list length " + std::to_string(n));
             const std::size_t skip = static_cast<std::size_t>(n) * type_size(p.type, where);
-            if (n < 0 || pos + skip > bytes.size()) throw InputError(where + ": file is truncated");
+            if (pos + skip > bytes.size()) throw InputError(where + ": file is truncated");
             pos += skip;
             values[k] = n;
           } else {
@@ -218,6 +234,8 @@ PointCloud read_ply(const std::string& path) {
         cloud.xyz[i] = Eigen::Vector3d(values[ix], values[iy], values[iz]);
         if (!cloud.xyz[i].allFinite()) throw InputError(where + ": non-finite coordinate");
         if (!cloud.frame.empty()) {
+          if (!(values[iframe] >= 0 && values[iframe] <= 2147483647.0))
+            throw InputError(where + ": frame index out of range");
           cloud.frame[i] = static_cast<std::int32_t>(values[iframe]);
           cloud.u[i] = static_cast<float>(values[iu]);
           cloud.v[i] = static_cast<float>(values[iv]);

@@ -1,7 +1,7 @@
 // PLY point clouds. Written as binary little-endian with
 //   double x, y, z (mm); int frame; float u, v, sigma_px  (extras when the cloud has them)
-// and an obj_info/comment header naming the producer. The reader accepts ASCII and binary
-// little-endian files with vertex x, y, z of type float or double and ignores other elements
+// and comment lines naming the producer. The reader accepts ASCII and binary little-endian
+// files with vertex x, y, z of any PLY scalar type and skips other elements
 // and properties it does not know (e.g. range_grid of the Stanford scans), tolerating CRLF.
 #pragma once
 

@@ -163,7 +163,7 @@ struct ScanWriter::Impl {
 ScanWriter::ScanWriter(const fs::path& dir, ScanManifest manifest)
     : impl_(new Impl(dir, std::move(manifest))) {}
 
-ScanWriter::~ScanWriter() { delete impl_; }
+ScanWriter::~ScanWriter() = default;
 
 void ScanWriter::add_frame(const cv::Mat& image) {
   const auto& m = impl_->manifest;

@@ -9,6 +9,7 @@
 
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -80,6 +81,8 @@ class ScanWriter {
  public:
   ScanWriter(const std::filesystem::path& dir, ScanManifest manifest);
   ~ScanWriter();
+  ScanWriter(const ScanWriter&) = delete;
+  ScanWriter& operator=(const ScanWriter&) = delete;
   void add_frame(const cv::Mat& image);            // frames in order 0, 1, ...
   void add_file(const std::string& relative_path, const std::string& bytes);
   // Writes stage.csv and scan.json and moves the directory into place.
@@ -87,7 +90,7 @@ class ScanWriter {
 
  private:
   struct Impl;
-  Impl* impl_;
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace tracemet

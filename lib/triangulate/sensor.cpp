@@ -52,7 +52,7 @@ SheetOfLightSensor sensor_from_json(const Json& json, const std::string& where) 
 
 SheetOfLightSensor read_sensor_calibration(const std::string& path) {
   const Json json = read_json_file(path);
-  if (json.is_object() && json.value("schema", "") == "tracemet.sim_truth/1") {
+  if (schema_of(json) == "tracemet.sim_truth/1") {
     if (!json.contains("calibration"))
       throw InputError(path + ": simulator truth file has no 'calibration' object");
     return sensor_from_json(json.at("calibration"), path + ": calibration");

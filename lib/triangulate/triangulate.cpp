@@ -7,10 +7,7 @@
 namespace tracemet {
 
 void TriangulationOptions::validate() const {
-  require(back_project.max_iterations > 0, "triangulation options",
-          "back_project.max_iterations must be > 0");
-  require(back_project.tolerance_px > 0, "triangulation options",
-          "back_project.tolerance_px must be > 0");
+  back_project.validate("triangulation options: back_project");
   require(min_ray_plane_cos >= 0 && min_ray_plane_cos < 1, "triangulation options",
           "min_ray_plane_cos must be in [0, 1)");
 }
@@ -20,14 +17,13 @@ std::optional<Eigen::Vector3d> triangulate_pixel(const SheetOfLightSensor& senso
                                                  const TriangulationOptions& options) {
   const std::optional<Ray> ray = back_project(sensor.camera, uv_px, options.back_project);
   if (!ray) return std::nullopt;
-  const Plane& plane = sensor.laser_plane_in_cam;
-  const double cos_angle = plane.normal.dot(ray->direction);
-  if (std::abs(cos_angle) < options.min_ray_plane_cos) return std::nullopt;
-  const double t = -(plane.normal.dot(ray->origin) + plane.d) / cos_angle;
+  const std::optional<double> t =
+      intersect(*ray, sensor.laser_plane_in_cam, options.min_ray_plane_cos);
+  if (!t) return std::nullopt;
   // Telecentric rays start in the plane z = 0 and extend both ways (the camera frame origin
   // along z is arbitrary, seed 000 §4.2); central rays only forwards.
-  if (!sensor.camera.is_telecentric() && t <= 0) return std::nullopt;
-  return ray->origin + t * ray->direction;
+  if (!sensor.camera.is_telecentric() && *t <= 0) return std::nullopt;
+  return ray->at(*t);
 }
 
 }  // namespace tracemet

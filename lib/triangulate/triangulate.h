@@ -17,13 +17,12 @@ struct TriangulationOptions {
   // Rays meeting the laser plane at a grazing angle (|cos| between ray and plane normal below
   // this) are rejected: their depth is ill-conditioned.
   double min_ray_plane_cos = 0.05;
-  // Points behind the camera (central models) are rejected.
   void validate() const;  // InputError naming the option
 };
 
 // Point in the camera frame (mm) where the viewing ray of full-sensor pixel `uv_px` meets the
 // laser plane; nullopt when back-projection fails, the ray is (nearly) parallel to the plane
-// or the intersection lies behind a central camera.
+// (|cos| < min_ray_plane_cos) or the intersection lies behind a central camera.
 [[nodiscard]] std::optional<Eigen::Vector3d> triangulate_pixel(
     const SheetOfLightSensor& sensor, const Eigen::Vector2d& uv_px,
     const TriangulationOptions& options = {});

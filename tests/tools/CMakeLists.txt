@@ -1,0 +1,6 @@
+# End-to-end tests through the tracemet program and the libraries behind it.
+tracemet_add_test(tools cli_test LABELS integration
+  LIBS tracemet_sim tracemet_triangulate tracemet_io tracemet_core)
+add_dependencies(test_tools_cli_test tracemet)
+tracemet_add_test(tools accuracy_test LABELS accuracy TIMEOUT 1200
+  LIBS tracemet_sim tracemet_triangulate tracemet_evaluate tracemet_io tracemet_core)

@@ -1,0 +1,1 @@
+tracemet_add_test(triangulate triangulate_test LABELS unit LIBS tracemet_triangulate)

@@ -1,0 +1,85 @@
+// tracemet: one program, a table of subcommands, each a thin handler over the libraries.
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <functional>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "tools/commands.h"
+
+namespace {
+
+struct Command {
+  const char* name;
+  const char* usage;
+  std::function<int(const std::vector<std::string>&)> run;
+};
+
+const std::vector<Command>& commands() {
+  static const std::vector<Command> table = {
+      {"simulate", "simulate [--config FILE | --preset NAME] --out SCAN_DIR [--seed N] [--threads N]\n"
+                   "      virtual scanner: writes a scan directory (frames, stage.csv, scan.json,\n"
+                   "      truth.json); without --config/--preset the default step-master scan;\n"
+                   "      --print-config prints the config instead",
+       tracemet::cli::run_simulate},
+      {"reconstruct", "reconstruct SCAN_DIR --calib CALIB.json --out CLOUD.ply\n"
+                      "      [--extractor centroid|gauss|steger] [--summary SUMMARY.json] [--threads N]\n"
+                      "      stripe extraction + triangulation + mosaic; CALIB may be a\n"
+                      "      simulator truth.json; the summary defaults to CLOUD.json",
+       tracemet::cli::run_reconstruct},
+      {"steps", "steps CLOUD.ply [--truth TRUTH.json] [--out RESULT.json] [--edge-margin-mm X]\n"
+                "      step heights of a step master from its cloud; with --truth, the\n"
+                "      deviations from the simulated truth",
+       tracemet::cli::run_steps},
+  };
+  return table;
+}
+
+void print_help(std::FILE* to) {
+  std::fprintf(to, "tracemet %s - laser-triangulation metrology\n\nusage: tracemet <command> ...\n\n",
+               TRACEMET_VERSION);
+  for (const auto& c : commands()) std::fprintf(to, "  tracemet %s\n\n", c.usage);
+  std::fprintf(to,
+               "exit codes: 0 ok, 1 verdict fail, 2 usage, 3 invalid input, 4 numerical "
+               "failure, 5 i/o error, 70 internal error\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    print_help(stderr);
+    return static_cast<int>(tracemet::ExitCode::kUsage);
+  }
+  const std::string name = argv[1];
+  if (name == "help" || name == "--help" || name == "-h") {
+    print_help(stdout);
+    return 0;
+  }
+  if (name == "version" || name == "--version") {
+    std::printf("tracemet %s\n", TRACEMET_VERSION);
+    return 0;
+  }
+  const std::vector<std::string> args(argv + 2, argv + argc);
+  for (const auto& c : commands()) {
+    if (name != c.name) continue;
+    try {
+      return c.run(args);
+    } catch (const tracemet::Error& e) {
+      std::fprintf(stderr, "error: %s\n", e.what());
+      return static_cast<int>(e.exit_code());
+    } catch (const std::bad_alloc&) {
+      std::fprintf(stderr, "error: out of memory\n");
+      return static_cast<int>(tracemet::ExitCode::kIo);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "error: internal: %s (please report this)\n", e.what());
+      return static_cast<int>(tracemet::ExitCode::kInternal);
+    }
+  }
+  std::fprintf(stderr, "error: unknown command '%s'\n\n", name.c_str());
+  print_help(stderr);
+  return static_cast<int>(tracemet::ExitCode::kUsage);
+}
