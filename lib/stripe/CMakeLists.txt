@@ -1,0 +1,23 @@
+# Sub-pixel stripe extraction (centroid, Gaussian fit, Steger) behind stripe.h.
+add_library(tracemet_stripe
+  stripe.cpp
+  peak_search.cpp
+  window_centroid.cpp
+  gauss_fit.cpp
+  steger.cpp)
+target_link_libraries(tracemet_stripe PUBLIC tracemet_core opencv_core PRIVATE Eigen3::Eigen)
+
+# The two vector kernels a second time for AVX2, chosen at run time when the CPU has it (the
+# way OpenCV dispatches its filters). The files select the ISA with #pragma GCC target after
+# their standard includes, so no standard-library code is compiled for AVX2; results are
+# identical to the baseline build (same IEEE operations per lane, no FMA contraction).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  add_library(tracemet_stripe_avx2 OBJECT peak_search.cpp window_centroid.cpp)
+  target_compile_definitions(tracemet_stripe_avx2 PRIVATE TRACEMET_STRIPE_AVX2)
+  target_link_libraries(tracemet_stripe_avx2 PRIVATE tracemet_core opencv_core)
+  target_sources(tracemet_stripe PRIVATE $<TARGET_OBJECTS:tracemet_stripe_avx2>)
+  target_compile_definitions(tracemet_stripe PRIVATE TRACEMET_STRIPE_HAVE_AVX2)
+endif()
+# window_centroid.cpp passes 64-byte GCC vector types between inlined internal helpers; GCC
+# warns that their (never exported) calling convention differs from AVX-512 code.
+set_source_files_properties(window_centroid.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)

@@ -1,0 +1,444 @@
+// extract_stripe: input checks, the per-column pipeline shared by the three methods, and the
+// summary. Pipeline: streaming peak search (peak_search.cpp) → window centroid for every column
+// (window_centroid.cpp) → read noise (given, or pooled from the flanks) → SNR gate → the method's
+// estimate (centroid as is, gauss_fit.cpp, steger.cpp).
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <vector>
+
+#include "core/error.h"
+#include "stripe/stripe.h"
+#include "stripe/stripe_internal.h"
+
+namespace tracemet {
+
+namespace {
+
+std::string num(double x) {
+  std::ostringstream s;
+  s << x;
+  return s.str();
+}
+
+}  // namespace
+
+std::string to_string(StripeMethod method) {
+  switch (method) {
+    case StripeMethod::kCentroid: return "centroid";
+    case StripeMethod::kGaussFit: return "gauss";
+    case StripeMethod::kSteger: return "steger";
+  }
+  return "unknown";
+}
+
+StripeMethod stripe_method_from_string(const std::string& name) {
+  if (name == "centroid") return StripeMethod::kCentroid;
+  if (name == "gauss") return StripeMethod::kGaussFit;
+  if (name == "steger") return StripeMethod::kSteger;
+  throw InputError("stripe options: method '" + name +
+                   "' is unknown (known: centroid, gauss, steger)");
+}
+
+std::string to_string(StripeRejection rejection) {
+  switch (rejection) {
+    case StripeRejection::kNone: return "none";
+    case StripeRejection::kLowSnr: return "low_snr";
+    case StripeRejection::kBorder: return "border";
+    case StripeRejection::kWidth: return "width";
+    case StripeRejection::kFit: return "fit";
+  }
+  return "unknown";
+}
+
+void StripeOptions::validate() const {
+  // Messages are built only on failure: validate() runs once per frame.
+  auto fail = [](const std::string& what) { throw InputError("stripe options: " + what); };
+  auto range = [&](double value, double lo, double hi, const char* field) {
+    if (!(value >= lo && value <= hi))
+      fail(std::string(field) + " = " + num(value) + " must be in [" + num(lo) + ", " + num(hi) +
+           "]");
+  };
+  if (method != StripeMethod::kCentroid && method != StripeMethod::kGaussFit &&
+      method != StripeMethod::kSteger)
+    fail("method is not one of centroid, gauss, steger");
+  range(prefilter_sigma_px, 0.0, 5.0, "prefilter_sigma_px");
+  range(window_half_widths, 2.0, 8.0, "window_half_widths");
+  range(background_flank_px, 2, 64, "background_flank_px");
+  range(min_snr, 0.0, 1e6, "min_snr");
+  range(min_width_px, 1e-3, 50.0, "min_width_px");
+  range(max_width_px, 1e-3, 50.0, "max_width_px");
+  if (!(min_width_px < max_width_px))
+    fail("min_width_px = " + num(min_width_px) + " must be below max_width_px = " +
+         num(max_width_px));
+  if (bit_depth != 0 && bit_depth != 8 && bit_depth != 10 && bit_depth != 12 && bit_depth != 14 &&
+      bit_depth != 16)
+    fail("bit_depth = " + std::to_string(bit_depth) +
+         " must be 0 (from the image), 8, 10, 12, 14 or 16");
+  if (!std::isfinite(saturation_dn)) fail("saturation_dn must be finite");
+  if (!(std::isfinite(noise.read_noise_dn) && noise.read_noise_dn <= 1e6))
+    fail("noise.read_noise_dn = " + num(noise.read_noise_dn) +
+         " must be finite and <= 1e6 (negative = estimate)");
+  range(noise.dn_per_electron, 0.0, 1000.0, "noise.dn_per_electron");
+  range(max_window_iterations, 1, 100, "max_window_iterations");
+  range(gauss_max_iterations, 1, 1000, "gauss_max_iterations");
+  if (!(steger_sigma_px == 0.0 || (steger_sigma_px >= 0.5 && steger_sigma_px <= 10.0)))
+    fail("steger_sigma_px = " + num(steger_sigma_px) + " must be 0 (adaptive) or in [0.5, 10]");
+}
+
+namespace stripe_detail {
+
+Context make_context(const StripeOptions& options, double saturation_dn) {
+  Context ctx;
+  ctx.options = options;
+  ctx.half_widths = static_cast<float>(options.window_half_widths);
+  ctx.flank = options.background_flank_px;
+  ctx.saturation_dn = saturation_dn;
+  const double s = options.prefilter_sigma_px;
+  double var = 0.0;
+  if (s > 0.0) {
+    // Truncated at 2.5σ (0.4 % of the mass; the sampled kernel's own variance is used below).
+    const int r = std::max(1, static_cast<int>(std::ceil(2.5 * s)));
+    std::vector<double> g(2 * r + 1);
+    double sum = 0.0;
+    for (int i = -r; i <= r; ++i) sum += g[i + r] = std::exp(-0.5 * i * i / (s * s));
+    for (int i = -r; i <= r; ++i) {
+      g[i + r] /= sum;
+      var += g[i + r] * i * i;  // the sampled kernel's own variance (≈ s²)
+    }
+    ctx.prefilter_radius = r;
+    ctx.prefilter.assign(g.begin(), g.end());
+  } else {
+    ctx.prefilter_radius = 0;
+    ctx.prefilter = {1.0f};
+  }
+  ctx.added_var = static_cast<float>(1.0 / 12.0 + var);
+  // κ = 2 k φ(k) / erf(k/√2): the slope of the centroid window's fixed-point map for a
+  // Gaussian stripe in a window of ±k filtered widths (0.027 at k = 3).
+  const double k = options.window_half_widths;
+  const double kappa =
+      2.0 * k * std::exp(-0.5 * k * k) / std::sqrt(2.0 * M_PI) / std::erf(k / std::sqrt(2.0));
+  ctx.inv_one_minus_kappa = static_cast<float>(1.0 / (1.0 - kappa));
+  ctx.w_eff_reject = static_cast<float>(
+      1.5 * std::sqrt(options.max_width_px * options.max_width_px + 1.0 / 12.0 + var));
+  return ctx;
+}
+
+double pooled_read_noise_dn(const std::vector<ColumnEstimate>& estimates) {
+  thread_local std::vector<float> d;  // scratch reused across frames
+  d.clear();
+  for (const ColumnEstimate& e : estimates)
+    if (e.flank_valid) d.push_back(e.flank_abs_diff);
+  if (d.empty()) return 0.0;
+  // Median (of every 4th column when there are many), then the mean of all columns below 4x
+  // the median: the mean keeps the estimator unbiased (E|Δ| is linear in σ), the cut drops
+  // flanks hit by another reflection or a defect.
+  thread_local std::vector<float> sub;
+  sub.clear();
+  const std::size_t stride = d.size() > 256 ? 4 : 1;
+  for (std::size_t i = 0; i < d.size(); i += stride) sub.push_back(d[i]);
+  std::nth_element(sub.begin(), sub.begin() + sub.size() / 2, sub.end());
+  const double med = sub[sub.size() / 2];
+  const double cut = med > 0.0 ? 4.0 * med : std::numeric_limits<double>::infinity();
+  double sum = 0.0;
+  int n = 0;
+  for (float x : d) {
+    if (x <= cut) {
+      sum += x;
+      ++n;
+    }
+  }
+  // E|x1 - x2| = 2σ/√π for independent N(·, σ²) pixels.
+  return n > 0 ? std::sqrt(M_PI) / 2.0 * sum / n : 0.0;
+}
+
+
+bool isa_available(Isa isa) {
+  switch (isa) {
+    case Isa::kBase: return true;
+    case Isa::kAvx2:
+#if defined(TRACEMET_STRIPE_HAVE_AVX2)
+      return __builtin_cpu_supports("avx2");
+#else
+      return false;
+#endif
+  }
+  return false;
+}
+
+Isa best_isa() {
+  static const Isa isa = isa_available(Isa::kAvx2) ? Isa::kAvx2 : Isa::kBase;
+  return isa;
+}
+
+void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks, Isa isa) {
+#if defined(TRACEMET_STRIPE_HAVE_AVX2)
+  if (isa == Isa::kAvx2) return avx2::find_peak_rows(image, peaks);
+#endif
+  (void)isa;
+  base::find_peak_rows(image, peaks);
+}
+
+void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
+                     const Context& ctx, std::vector<ColumnEstimate>* out, Isa isa) {
+#if defined(TRACEMET_STRIPE_HAVE_AVX2)
+  if (isa == Isa::kAvx2) return avx2::window_centroid(image, peaks, ctx, out);
+#endif
+  (void)isa;
+  base::window_centroid(image, peaks, ctx, out);
+}
+
+namespace {
+
+std::vector<StripePoint> run(const PlaneView& view, const Context& ctx, StripeSummary* summary,
+                             std::vector<StripeRejection>* rejections) {
+  const StripeOptions& o = ctx.options;
+  // Per-thread scratch reused across frames: the per-column estimates of a 2456-column frame
+  // are ~160 KB, which malloc would otherwise map (and the kernel zero) for every frame.
+  thread_local std::vector<std::uint16_t> peaks;
+  thread_local std::vector<ColumnEstimate> est;
+  const Isa isa = best_isa();
+  find_peak_rows(view, &peaks, isa);
+  window_centroid(view, peaks, ctx, &est, isa);
+
+  const bool estimate_noise = o.noise.read_noise_dn < 0.0;
+  const double read_noise = estimate_noise ? pooled_read_noise_dn(est) : o.noise.read_noise_dn;
+  const double read_var = read_noise * read_noise;
+  const double gain = o.noise.dn_per_electron;
+
+  StripeSummary s;
+  s.method = o.method;
+  s.options = o;
+  s.columns = view.cols;
+  s.saturation_dn = ctx.saturation_dn;
+  s.read_noise_dn = read_noise;
+  s.read_noise_estimated = estimate_noise;
+  if (rejections) rejections->assign(view.cols, StripeRejection::kNone);
+
+  std::vector<StripePoint> points;
+  points.reserve(view.cols);
+  const double inv_sqrt_2pi = 1.0 / std::sqrt(2.0 * M_PI);
+  const double min_snr2 = o.min_snr * o.min_snr;
+  // snr² = x² / var, +inf when noise-free.
+  auto snr2_of = [](double x, double var) {
+    return var > 0.0 ? x * x / var : std::numeric_limits<double>::infinity();
+  };
+  const float min_snr_f = static_cast<float>(o.min_snr);
+  auto quality_of = [&](double snr2, bool saturated) {  // float: a score, not a measurement
+    float q = std::isinf(snr2) ? 1.0f : 1.0f - min_snr_f / std::sqrt(static_cast<float>(snr2));
+    q = std::min(std::max(q, 0.0f), 1.0f);
+    return saturated ? 0.5 * q : static_cast<double>(q);
+  };
+  // The same from the two SNR tests (1/snr² = var/x², the larger one counts), in float.
+  auto quality2 = [&](double x1, double var1, double x2, double var2, bool saturated) {
+    const float inv =
+        std::max(static_cast<float>(var1) / static_cast<float>(x1 * x1),
+                 static_cast<float>(var2) / static_cast<float>(x2 * x2));
+    float q = 1.0f - min_snr_f * std::sqrt(inv);
+    q = std::min(std::max(q, 0.0f), 1.0f);
+    return saturated ? 0.5 * q : static_cast<double>(q);
+  };
+  for (int u = 0; u < view.cols; ++u) {
+    const ColumnEstimate& e = est[u];
+    StripeRejection why = e.rejection;
+    StripePoint p;
+    if (why == StripeRejection::kNone) {
+      // SNR gate: the amplitude (width clamped to the accepted range) over the noise at the
+      // peak, and the windowed flux over its own noise. The second rejects the single-pixel
+      // noise spikes that a narrow width would turn into a large amplitude; for stripes wider
+      // than ~1 px it is the weaker of the two (S/σ_S ≈ 1.02 sqrt(w) A/σ).
+      const double w = std::min(std::max<double>(e.width_px, o.min_width_px), o.max_width_px);
+      const double flux = e.flux_dn;
+      const double amplitude = flux * inv_sqrt_2pi / (e.flux_fraction * w);
+      const double var_amp = read_var + gain * std::max(amplitude, 0.0);
+      const double var_flux = read_var * e.sum_m2 + gain * std::max(flux, 0.0);
+      // snr² >= min_snr² for both, without divisions.
+      if (!(amplitude > 0.0) || !(amplitude * amplitude >= min_snr2 * var_amp) ||
+          !(flux * flux >= min_snr2 * var_flux))
+        why = StripeRejection::kLowSnr;
+      if (why == StripeRejection::kNone) {
+        switch (o.method) {
+          case StripeMethod::kCentroid:
+            p.u = u;
+            p.v = e.v;
+            p.sigma_px = std::sqrt(static_cast<float>(
+                std::max(read_var * e.sum_a2 + gain * e.sum_a2s, 0.0)));  // float: a 1σ
+            p.width_px = e.width_px;
+            p.peak_dn = amplitude;
+            p.background_dn = e.background_dn;
+            p.quality = quality2(amplitude, var_amp, flux, var_flux, e.saturated);
+            break;
+          case StripeMethod::kGaussFit: {
+            double chi2 = 1.0;
+            why = gauss_fit_column(view, u, e, ctx, read_var, gain, &p, &chi2);
+            const double fit_snr2 =
+                std::min(snr2_of(p.peak_dn, read_var + gain * std::max(p.peak_dn, 0.0)),
+                         snr2_of(flux, var_flux));
+            p.quality = quality_of(fit_snr2, e.saturated) / std::sqrt(std::max(1.0, chi2));
+            break;
+          }
+          case StripeMethod::kSteger:
+            why = steger_column(view, u, e, ctx, read_var, gain, &p);
+            p.width_px = e.width_px;
+            p.peak_dn = amplitude;
+            p.background_dn = e.background_dn;
+            p.quality = quality2(amplitude, var_amp, flux, var_flux, e.saturated);
+            break;
+        }
+        p.saturated = e.saturated;
+      }
+    }
+    if (rejections) (*rejections)[u] = why;
+    switch (why) {
+      case StripeRejection::kNone:
+        points.push_back(p);
+        s.saturated += p.saturated;
+        break;
+      case StripeRejection::kLowSnr: ++s.rejected_low_snr; break;
+      case StripeRejection::kBorder: ++s.rejected_border; break;
+      case StripeRejection::kWidth: ++s.rejected_width; break;
+      case StripeRejection::kFit: ++s.rejected_fit; break;
+    }
+  }
+  s.found = static_cast<int>(points.size());
+  if (summary && !points.empty()) {  // only when asked for: O(n) selection
+    std::vector<float> sig(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i) sig[i] = static_cast<float>(points[i].sigma_px);
+    std::nth_element(sig.begin(), sig.begin() + sig.size() / 2, sig.end());
+    s.median_sigma_px = sig[sig.size() / 2];
+  }
+  s.ran = true;
+  if (summary) *summary = s;
+  return points;
+}
+
+}  // namespace
+}  // namespace stripe_detail
+
+std::vector<StripePoint> extract_stripe(const cv::Mat& image, const StripeOptions& options,
+                                        StripeSummary* summary) {
+  options.validate();
+  if (summary) *summary = StripeSummary{};
+  if (image.empty()) throw InputError("stripe image: empty");
+  if (image.channels() != 1 || (image.depth() != CV_8U && image.depth() != CV_16U))
+    throw InputError("stripe image: type must be CV_8UC1 or CV_16UC1 (got depth " +
+                     std::to_string(image.depth()) + " with " +
+                     std::to_string(image.channels()) + " channel(s))");
+  if (image.dims != 2) throw InputError("stripe image: must be 2-dimensional");
+  if (image.rows < 3 || image.rows > 65535)
+    throw InputError("stripe image: " + std::to_string(image.rows) +
+                     " rows, the search along v needs 3..65535");
+  const int type_bits = image.depth() == CV_8U ? 8 : 16;
+  const int bits = options.bit_depth == 0 ? type_bits : options.bit_depth;
+  if (bits > type_bits)
+    throw InputError("stripe options: bit_depth = " + std::to_string(bits) +
+                     " does not fit a " + std::to_string(type_bits) + "-bit image");
+  const double saturation =
+      options.saturation_dn > 0.0 ? options.saturation_dn : std::ldexp(1.0, bits) - 1.0;
+
+  stripe_detail::PlaneView view;
+  view.data = image.data;
+  view.step = image.step[0];
+  view.rows = image.rows;
+  view.cols = image.cols;
+  view.depth = image.depth();
+  const stripe_detail::Context ctx = stripe_detail::make_context(options, saturation);
+  return stripe_detail::run(view, ctx, summary, nullptr);
+}
+
+std::optional<StripePoint> extract_stripe_profile(const std::vector<double>& profile_dn,
+                                                  const StripeOptions& options,
+                                                  StripeRejection* rejection) {
+  options.validate();
+  if (profile_dn.size() < 3 || profile_dn.size() > 65535)
+    throw InputError("stripe profile: " + std::to_string(profile_dn.size()) +
+                     " values, the search along v needs 3..65535");
+  std::vector<float> values(profile_dn.size());
+  for (std::size_t i = 0; i < profile_dn.size(); ++i) {
+    if (!std::isfinite(profile_dn[i]))
+      throw InputError("stripe profile: value " + std::to_string(i) + " is not finite");
+    values[i] = static_cast<float>(profile_dn[i]);
+  }
+  stripe_detail::PlaneView view;
+  view.data = reinterpret_cast<const unsigned char*>(values.data());
+  view.step = sizeof(float);
+  view.rows = static_cast<int>(values.size());
+  view.cols = 1;
+  view.depth = CV_32F;
+  const double saturation = options.saturation_dn > 0.0
+                                ? options.saturation_dn
+                                : std::numeric_limits<double>::infinity();
+  const stripe_detail::Context ctx = stripe_detail::make_context(options, saturation);
+  std::vector<StripeRejection> why;
+  std::vector<StripePoint> pts = stripe_detail::run(view, ctx, nullptr, &why);
+  if (rejection) *rejection = why[0];
+  if (pts.empty()) return std::nullopt;
+  return pts[0];
+}
+
+Json to_json(const StripeOptions& o) {
+  return Json{{"method", to_string(o.method)},
+              {"prefilter_sigma_px", o.prefilter_sigma_px},
+              {"window_half_widths", o.window_half_widths},
+              {"background_flank_px", o.background_flank_px},
+              {"min_snr", o.min_snr},
+              {"min_width_px", o.min_width_px},
+              {"max_width_px", o.max_width_px},
+              {"bit_depth", o.bit_depth},
+              {"saturation_dn", o.saturation_dn},
+              {"noise",
+               {{"read_noise_dn", o.noise.read_noise_dn},
+                {"dn_per_electron", o.noise.dn_per_electron}}},
+              {"max_window_iterations", o.max_window_iterations},
+              {"gauss_max_iterations", o.gauss_max_iterations},
+              {"steger_sigma_px", o.steger_sigma_px}};
+}
+
+Json to_json(const StripeSummary& s) {
+  return Json{{"ran", s.ran},
+              {"method", to_string(s.method)},
+              {"options", to_json(s.options)},
+              {"columns", s.columns},
+              {"found", s.found},
+              {"rejected_low_snr", s.rejected_low_snr},
+              {"rejected_border", s.rejected_border},
+              {"rejected_width", s.rejected_width},
+              {"rejected_fit", s.rejected_fit},
+              {"saturated", s.saturated},
+              {"saturation_dn", s.saturation_dn},
+              {"read_noise_dn", s.read_noise_dn},
+              {"read_noise_estimated", s.read_noise_estimated},
+              {"median_sigma_px", s.median_sigma_px}};
+}
+
+StripeOptions stripe_options_from_json(const Json& json, const std::string& where) {
+  JsonObjectReader r(json, where);
+  StripeOptions o;
+  o.method = stripe_method_from_string(r.string_or("method", to_string(o.method)));
+  o.prefilter_sigma_px = r.number_or("prefilter_sigma_px", o.prefilter_sigma_px);
+  o.window_half_widths = r.number_or("window_half_widths", o.window_half_widths);
+  o.background_flank_px =
+      static_cast<int>(r.integer_or("background_flank_px", o.background_flank_px));
+  o.min_snr = r.number_or("min_snr", o.min_snr);
+  o.min_width_px = r.number_or("min_width_px", o.min_width_px);
+  o.max_width_px = r.number_or("max_width_px", o.max_width_px);
+  o.bit_depth = static_cast<int>(r.integer_or("bit_depth", o.bit_depth));
+  o.saturation_dn = r.number_or("saturation_dn", o.saturation_dn);
+  if (r.has("noise")) {
+    JsonObjectReader n = r.object("noise");
+    o.noise.read_noise_dn = n.number_or("read_noise_dn", o.noise.read_noise_dn);
+    o.noise.dn_per_electron = n.number_or("dn_per_electron", o.noise.dn_per_electron);
+    n.finish();
+  }
+  o.max_window_iterations =
+      static_cast<int>(r.integer_or("max_window_iterations", o.max_window_iterations));
+  o.gauss_max_iterations =
+      static_cast<int>(r.integer_or("gauss_max_iterations", o.gauss_max_iterations));
+  o.steger_sigma_px = r.number_or("steger_sigma_px", o.steger_sigma_px);
+  r.finish();
+  o.validate();
+  return o;
+}
+
+}  // namespace tracemet

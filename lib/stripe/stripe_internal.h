@@ -1,0 +1,121 @@
+// Internal pieces of lib/stripe shared by its .cpp files and its unit tests. Not a public API:
+// the interface is stripe.h.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "stripe/stripe.h"
+
+namespace tracemet::stripe_detail {
+
+// Read-only view of one single-channel plane of CV_8U, CV_16U or CV_32F pixels.
+struct PlaneView {
+  const unsigned char* data = nullptr;
+  std::size_t step = 0;  // bytes per row
+  int rows = 0;
+  int cols = 0;
+  int depth = CV_8U;
+
+  template <typename T>
+  [[nodiscard]] const T* row(int r) const {
+    return reinterpret_cast<const T*>(data + step * static_cast<std::size_t>(r));
+  }
+  // Pixel value as float (slow path for the Gaussian fit and Steger; the centroid kernels are
+  // templated on the pixel type instead).
+  [[nodiscard]] float at(int r, int c) const {
+    switch (depth) {
+      case CV_8U: return row<std::uint8_t>(r)[c];
+      case CV_16U: return row<std::uint16_t>(r)[c];
+      default: return row<float>(r)[c];
+    }
+  }
+};
+
+// Constants derived once per call from the options and the image.
+struct Context {
+  StripeOptions options;
+  std::vector<float> prefilter;  // normalised taps G_{-r..r}, r = prefilter_radius
+  int prefilter_radius = 0;
+  float half_widths = 3.0f;       // window_half_widths
+  int flank = 4;                  // background_flank_px
+  // w_eff² = w² + added_var: pixel integration (1/12) plus the prefilter (σ_pre²).
+  float added_var = 1.0f / 12.0f;
+  double saturation_dn = 255.0;
+  float initial_width_px = 1.5f;  // first window of every column: k · sqrt(w0² + added_var)
+  // Window-centroid constants: 1/(1 - κ) of a Gaussian in a ±k_w window (see
+  // window_centroid.cpp) and the largest filtered width before a column is rejected.
+  float inv_one_minus_kappa = 1.0f;
+  float w_eff_reject = 1.0f;
+};
+
+[[nodiscard]] Context make_context(const StripeOptions& options, double saturation_dn);
+
+// Result of the window-centroid stage, run for every column and every method (it is the
+// kCentroid estimate and the initialisation of kGaussFit and kSteger).
+struct ColumnEstimate {
+  double v = 0.0;               // centroid row, px
+  float w_eff = 0.0f;           // 1σ of the filtered profile, px
+  float width_px = 0.0f;        // sqrt(w_eff² - added_var), px (0 if not positive)
+  float half_window = 0.0f;     // h of the last window, px
+  float background_dn = 0.0f;
+  float flux_dn = 0.0f;         // S = Σ m_k (f_k - b) in the last window
+  float flux_fraction = 1.0f;   // erf(h / (w_eff sqrt 2)): part of the flux inside the window
+  // Σ m_k² of the window: var(S) ≈ read_var · sum_m2 + gain · S (the prefilter only lowers it).
+  float sum_m2 = 0.0f;
+  // Noise propagation: var(v) = read_var · sum_a2 + gain · sum_a2s.
+  float sum_a2 = 0.0f;
+  float sum_a2s = 0.0f;
+  // Mean |first difference| of the raw background flanks (noise estimate), if inside the image.
+  float flank_abs_diff = 0.0f;
+  int lo = 0, hi = 0;           // rows with non-zero weight in the last window
+  StripeRejection rejection = StripeRejection::kFit;  // kNone: passed border / fit / width
+  bool needs_span = false;      // internal: the block's row span was too short
+  bool saturated = false;
+  bool flank_valid = false;
+};
+
+// The vector kernels (peak search, window centroid) exist for the build's baseline ISA and,
+// on x86-64 with GCC, for AVX2; both give identical results. extract_stripe uses best_isa().
+enum class Isa { kBase, kAvx2 };
+[[nodiscard]] bool isa_available(Isa isa);  // compiled in and supported by this CPU
+[[nodiscard]] Isa best_isa();
+
+// Row of the maximum of the [1 2 1]/4 row-smoothed image in every column (rows 1..rows-2;
+// first occurrence wins). One row-major streaming pass; `peaks` gets cols entries.
+void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks, Isa isa);
+// Straightforward per-column reference of find_peak_rows (for tests).
+void find_peak_rows_reference(const PlaneView& image, std::vector<std::uint16_t>* peaks);
+
+// Window-centroid stage for every column: `out` gets image.cols entries.
+void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
+                     const Context& ctx, std::vector<ColumnEstimate>* out, Isa isa);
+
+// The per-ISA implementations behind the two functions above.
+namespace base {
+void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks);
+void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
+                     const Context& ctx, std::vector<ColumnEstimate>* out);
+}  // namespace base
+namespace avx2 {
+void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks);
+void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
+                     const Context& ctx, std::vector<ColumnEstimate>* out);
+}  // namespace avx2
+
+// Robust pooled read noise (DN) from the flank estimates of the columns; 0 if none is valid.
+[[nodiscard]] double pooled_read_noise_dn(const std::vector<ColumnEstimate>& estimates);
+
+// kGaussFit / kSteger for one column initialised by `est` (rejection == kNone). Fill `out`
+// (u, v, sigma_px, width_px, peak_dn, background_dn; `chi2_per_dof` for the fit) and return
+// kNone, or return the rejection reason.
+StripeRejection gauss_fit_column(const PlaneView& image, int u, const ColumnEstimate& est,
+                                 const Context& ctx, double read_var, double gain,
+                                 StripePoint* out, double* chi2_per_dof);
+StripeRejection steger_column(const PlaneView& image, int u, const ColumnEstimate& est,
+                              const Context& ctx, double read_var, double gain, StripePoint* out);
+
+}  // namespace tracemet::stripe_detail

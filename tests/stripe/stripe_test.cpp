@@ -1,0 +1,348 @@
+// Unit tests of lib/stripe: options and their errors, image checks, the streaming peak search,
+// rejection reasons, single-profile entry point, ROI views, Steger on a tilted stripe, JSON.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "stripe/stripe.h"
+#include "stripe/stripe_internal.h"
+#include "stripe_synth.h"
+#include "test_util.h"
+
+namespace tracemet {
+namespace {
+
+using test::SynthStripe;
+
+// Expects InputError whose message contains `field`.
+template <typename F>
+void expect_input_error(F&& f, const std::string& field) {
+  try {
+    f();
+    ADD_FAILURE() << "no InputError for " << field;
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+  }
+}
+
+TEST(StripeOptions, DefaultsAreValidAndMethodNamesRoundTrip) {
+  StripeOptions o;
+  EXPECT_NO_THROW(o.validate());
+  for (StripeMethod m : {StripeMethod::kCentroid, StripeMethod::kGaussFit, StripeMethod::kSteger})
+    EXPECT_EQ(stripe_method_from_string(to_string(m)), m);
+  EXPECT_EQ(to_string(StripeMethod::kGaussFit), "gauss");
+  expect_input_error([] { (void)stripe_method_from_string("cog"); }, "cog");
+}
+
+TEST(StripeOptions, EveryBadFieldIsNamed) {
+  struct Bad {
+    const char* field;
+    void (*mutate)(StripeOptions&);
+  };
+  const Bad cases[] = {
+      {"prefilter_sigma_px", [](StripeOptions& o) { o.prefilter_sigma_px = -0.5; }},
+      {"prefilter_sigma_px", [](StripeOptions& o) { o.prefilter_sigma_px = NAN; }},
+      {"window_half_widths", [](StripeOptions& o) { o.window_half_widths = 1.0; }},
+      {"background_flank_px", [](StripeOptions& o) { o.background_flank_px = 1; }},
+      {"min_snr", [](StripeOptions& o) { o.min_snr = -1; }},
+      {"min_width_px", [](StripeOptions& o) { o.min_width_px = 0.0; }},
+      {"max_width_px", [](StripeOptions& o) { o.max_width_px = 80.0; }},
+      {"min_width_px", [](StripeOptions& o) { o.min_width_px = 5.0, o.max_width_px = 4.0; }},
+      {"bit_depth", [](StripeOptions& o) { o.bit_depth = 11; }},
+      {"saturation_dn", [](StripeOptions& o) { o.saturation_dn = INFINITY; }},
+      {"noise.read_noise_dn", [](StripeOptions& o) { o.noise.read_noise_dn = NAN; }},
+      {"noise.dn_per_electron", [](StripeOptions& o) { o.noise.dn_per_electron = -1.0; }},
+      {"max_window_iterations", [](StripeOptions& o) { o.max_window_iterations = 0; }},
+      {"gauss_max_iterations", [](StripeOptions& o) { o.gauss_max_iterations = 0; }},
+      {"steger_sigma_px", [](StripeOptions& o) { o.steger_sigma_px = 0.2; }},
+      {"method", [](StripeOptions& o) { o.method = static_cast<StripeMethod>(7); }},
+  };
+  const cv::Mat img(16, 16, CV_8UC1, cv::Scalar(0));
+  for (const Bad& b : cases) {
+    StripeOptions o;
+    b.mutate(o);
+    expect_input_error([&] { o.validate(); }, b.field);
+    // extract_stripe validates too.
+    expect_input_error([&] { (void)extract_stripe(img, o); }, b.field);
+  }
+}
+
+TEST(StripeOptions, JsonRoundTripAndUnknownFields) {
+  StripeOptions o;
+  o.method = StripeMethod::kSteger;
+  o.prefilter_sigma_px = 1.1;
+  o.noise.read_noise_dn = 2.5;
+  o.noise.dn_per_electron = 0.03;
+  o.bit_depth = 12;
+  const StripeOptions back = stripe_options_from_json(to_json(o), "cfg.json: stripe");
+  EXPECT_EQ(to_json(back), to_json(o));
+  Json bad = to_json(o);
+  bad["pre_filter_sigma_px"] = 1.0;
+  expect_input_error([&] { (void)stripe_options_from_json(bad, "cfg.json: stripe"); },
+                     "pre_filter_sigma_px");
+  Json invalid = to_json(o);
+  invalid["window_half_widths"] = 0.5;
+  expect_input_error([&] { (void)stripe_options_from_json(invalid, "cfg.json: stripe"); },
+                     "window_half_widths");
+}
+
+TEST(StripeImage, UnsupportedImagesAreInputErrors) {
+  const StripeOptions o;
+  expect_input_error([&] { (void)extract_stripe(cv::Mat(), o); }, "empty");
+  expect_input_error([&] { (void)extract_stripe(cv::Mat(16, 16, CV_32FC1), o); }, "CV_8UC1");
+  expect_input_error([&] { (void)extract_stripe(cv::Mat(16, 16, CV_8UC3), o); }, "CV_8UC1");
+  expect_input_error([&] { (void)extract_stripe(cv::Mat(2, 16, CV_8UC1), o); }, "rows");
+  StripeOptions twelve;
+  twelve.bit_depth = 12;
+  expect_input_error([&] { (void)extract_stripe(cv::Mat(16, 16, CV_8UC1), twelve); },
+                     "bit_depth");
+  expect_input_error([&] { (void)extract_stripe_profile({1.0, 2.0}, o); }, "profile");
+  expect_input_error([&] { (void)extract_stripe_profile({1.0, NAN, 2.0}, o); }, "not finite");
+}
+
+TEST(StripeImage, SaturationLevelFollowsTheBitDepth) {
+  SynthStripe spec;
+  spec.cols = 40;
+  spec.depth = CV_16U;
+  spec.amplitude_dn = 8000;  // clipped at 4095 when rendered as 12-bit data
+  spec.max_dn = 4095;
+  Rng rng(test::seed_from_test_name());
+  const cv::Mat img = test::render_stripe(spec, rng);
+  StripeOptions o;
+  StripeSummary s;
+  (void)extract_stripe(img, o, &s);
+  EXPECT_DOUBLE_EQ(s.saturation_dn, 65535.0);  // 16 bits: not saturated
+  EXPECT_EQ(s.saturated, 0);
+  o.bit_depth = 12;
+  (void)extract_stripe(img, o, &s);
+  EXPECT_DOUBLE_EQ(s.saturation_dn, 4095.0);
+  EXPECT_EQ(s.saturated, s.found);
+  EXPECT_GT(s.found, 30);
+  o.saturation_dn = 5000.0;  // explicit level wins
+  (void)extract_stripe(img, o, &s);
+  EXPECT_DOUBLE_EQ(s.saturation_dn, 5000.0);
+}
+
+// The vectorised streaming pass equals a per-column reference (8-bit images taller than one
+// 255-row block, 16-bit, float; random data with ties).
+TEST(StripePeakSearch, MatchesReference) {
+  Rng rng(test::seed_from_test_name());
+  for (int type : {CV_8UC1, CV_16UC1, CV_32FC1}) {
+    for (int rows : {3, 17, 300, 600}) {
+      cv::Mat img(rows, 37, type);
+      for (int r = 0; r < rows; ++r)
+        for (int c = 0; c < img.cols; ++c) {
+          const double x = std::floor(rng.uniform() * 8.0) * 30.0;  // coarse: many ties
+          if (type == CV_8UC1) img.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(x);
+          if (type == CV_16UC1) img.at<std::uint16_t>(r, c) = static_cast<std::uint16_t>(x * 200);
+          if (type == CV_32FC1) img.at<float>(r, c) = static_cast<float>(x);
+        }
+      stripe_detail::PlaneView v{img.data, img.step[0], img.rows, img.cols, img.depth()};
+      std::vector<std::uint16_t> ref;
+      stripe_detail::find_peak_rows_reference(v, &ref);
+      for (auto isa : {stripe_detail::Isa::kBase, stripe_detail::Isa::kAvx2}) {
+        if (!stripe_detail::isa_available(isa)) continue;
+        std::vector<std::uint16_t> fast;
+        stripe_detail::find_peak_rows(v, &fast, isa);
+        EXPECT_EQ(fast, ref) << "type " << type << " rows " << rows;
+      }
+    }
+  }
+}
+
+// The AVX2 kernels (when this CPU has AVX2) give bit-identical results to the baseline ones.
+TEST(StripeKernels, IsaVariantsAgreeExactly) {
+  if (!stripe_detail::isa_available(stripe_detail::Isa::kAvx2))
+    GTEST_SKIP() << "no AVX2 kernels on this build / CPU";
+  Rng rng(test::seed_from_test_name());
+  for (int depth : {CV_8U, CV_16U}) {
+    SynthStripe spec;
+    spec.rows = 96;
+    spec.cols = 333;  // 20 blocks of 16 and a remainder
+    spec.v0 = 40.0;
+    spec.slope = 0.05;
+    spec.width_px = 1.7;
+    spec.depth = depth;
+    spec.amplitude_dn = depth == CV_8U ? 150 : 3000;
+    spec.max_dn = depth == CV_8U ? 255 : 65535;
+    spec.read_noise_dn = depth == CV_8U ? 3 : 60;
+    const cv::Mat img = test::render_stripe(spec, rng);
+    const stripe_detail::PlaneView v{img.data, img.step[0], img.rows, img.cols, img.depth()};
+    const stripe_detail::Context ctx = stripe_detail::make_context(StripeOptions{}, spec.max_dn);
+    std::vector<std::uint16_t> pa, pb;
+    stripe_detail::find_peak_rows(v, &pa, stripe_detail::Isa::kBase);
+    stripe_detail::find_peak_rows(v, &pb, stripe_detail::Isa::kAvx2);
+    ASSERT_EQ(pa, pb);
+    std::vector<stripe_detail::ColumnEstimate> ea, eb;
+    stripe_detail::window_centroid(v, pa, ctx, &ea, stripe_detail::Isa::kBase);
+    stripe_detail::window_centroid(v, pb, ctx, &eb, stripe_detail::Isa::kAvx2);
+    ASSERT_EQ(ea.size(), eb.size());
+    int found = 0;
+    for (std::size_t u = 0; u < ea.size(); ++u) {
+      ASSERT_EQ(ea[u].rejection, eb[u].rejection) << "u = " << u;
+      if (ea[u].rejection != StripeRejection::kNone) continue;
+      ++found;
+      EXPECT_EQ(ea[u].v, eb[u].v) << "u = " << u;
+      EXPECT_EQ(ea[u].width_px, eb[u].width_px) << "u = " << u;
+      EXPECT_EQ(ea[u].sum_a2, eb[u].sum_a2) << "u = " << u;
+      EXPECT_EQ(ea[u].flank_abs_diff, eb[u].flank_abs_diff) << "u = " << u;
+    }
+    EXPECT_GT(found, 300);
+  }
+}
+
+TEST(StripeRejections, BorderWidthAndCountsAddUp) {
+  Rng rng(test::seed_from_test_name());
+  SynthStripe spec;
+  spec.rows = 64;
+  spec.cols = 100;
+  spec.read_noise_dn = 10;
+  {
+    SynthStripe s = spec;
+    s.v0 = 2.2;  // window + flanks cut by the top border
+    StripeSummary sum;
+    const auto pts = extract_stripe(test::render_stripe(s, rng), StripeOptions{}, &sum);
+    EXPECT_TRUE(pts.empty());
+    EXPECT_EQ(sum.rejected_border, sum.columns);
+    EXPECT_TRUE(sum.ran);
+  }
+  {
+    SynthStripe s = spec;
+    s.width_px = 5.0;
+    StripeOptions o;
+    o.max_width_px = 3.0;
+    for (StripeMethod m : {StripeMethod::kCentroid, StripeMethod::kGaussFit}) {
+      o.method = m;
+      StripeSummary sum;
+      const auto pts = extract_stripe(test::render_stripe(s, rng), o, &sum);
+      EXPECT_TRUE(pts.empty()) << to_string(m);
+      EXPECT_EQ(sum.rejected_width, sum.columns) << to_string(m);
+    }
+  }
+  {
+    // Half the columns without stripe: counts add up and the found ones are the stripe's.
+    cv::Mat img = test::render_stripe(spec, rng);
+    SynthStripe empty = spec;
+    empty.amplitude_dn = 0;
+    test::render_stripe(empty, rng).colRange(0, 50).copyTo(img.colRange(0, 50));
+    StripeSummary sum;
+    const auto pts = extract_stripe(img, StripeOptions{}, &sum);
+    EXPECT_EQ(sum.found + sum.rejected_low_snr + sum.rejected_border + sum.rejected_width +
+                  sum.rejected_fit,
+              sum.columns);
+    EXPECT_EQ(sum.found, 50);
+    for (const StripePoint& p : pts) EXPECT_GE(p.u, 50.0);
+    EXPECT_EQ(to_json(sum)["found"], 50);
+  }
+  StripeSummary not_run;
+  EXPECT_FALSE(not_run.ran);
+}
+
+TEST(StripeProfile, AgreesWithTheImageColumn) {
+  constexpr double kPathAgreementPx = 2e-3;  // lanes start from the neighbours' width
+  Rng rng(test::seed_from_test_name());
+  SynthStripe spec;
+  spec.cols = 40;
+  spec.v0 = 31.37;
+  spec.read_noise_dn = 5;
+  const cv::Mat img = test::render_stripe(spec, rng);
+  for (StripeMethod m : {StripeMethod::kCentroid, StripeMethod::kGaussFit}) {
+    StripeOptions o;
+    o.method = m;
+    o.noise.read_noise_dn = 5;
+    const auto pts = extract_stripe(img, o);
+    ASSERT_EQ(pts.size(), 40u);
+    std::vector<double> prof(img.rows);
+    for (int r = 0; r < img.rows; ++r) prof[r] = img.at<std::uint16_t>(r, 17);
+    StripeRejection why = StripeRejection::kFit;
+    const auto p = extract_stripe_profile(prof, o, &why);
+    ASSERT_TRUE(p.has_value()) << to_string(why);
+    EXPECT_EQ(why, StripeRejection::kNone);
+    EXPECT_EQ(p->u, 0.0);
+    EXPECT_NEAR(p->v, pts[17].v, kPathAgreementPx) << to_string(m);
+    EXPECT_NEAR(p->sigma_px, pts[17].sigma_px, 0.05 * pts[17].sigma_px);
+  }
+  StripeOptions st;
+  st.method = StripeMethod::kSteger;
+  std::vector<double> prof(64);
+  for (int r = 0; r < 64; ++r) prof[r] = 50 + test::integrated_gaussian(r, 30.45, 1.5, 900);
+  st.noise.read_noise_dn = 0.0;
+  const auto p = extract_stripe_profile(prof, st);
+  ASSERT_TRUE(p.has_value());
+  EXPECT_NEAR(p->v, 30.45, 1e-3);
+  EXPECT_EQ(p->sigma_px, 0.0);  // noise-free model
+}
+
+TEST(StripeImage, RoiViewGivesTheSameResultAsACopy) {
+  Rng rng(test::seed_from_test_name());
+  SynthStripe spec;
+  spec.cols = 120;
+  spec.depth = CV_8U;
+  spec.amplitude_dn = 150;
+  spec.background_dn = 5;
+  spec.read_noise_dn = 2;
+  spec.max_dn = 255;
+  const cv::Mat img = test::render_stripe(spec, rng);
+  const cv::Mat roi = img(cv::Rect(13, 4, 90, 56));  // not continuous
+  ASSERT_FALSE(roi.isContinuous());
+  const auto a = extract_stripe(roi, StripeOptions{});
+  const auto b = extract_stripe(roi.clone(), StripeOptions{});
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].u, b[i].u);
+    EXPECT_EQ(a[i].v, b[i].v);  // and deterministic
+  }
+}
+
+// Steger on a tilted noise-free stripe: the point lies on the line (along the normal) and moves
+// off the column by |t n_x| <= 1/2 px.
+TEST(StripeSteger, TiltedStripePointLiesOnTheLine) {
+  constexpr double kLineDistanceTolPx = 0.02;  // column-wise rendering of a tilted line
+  Rng rng(test::seed_from_test_name());
+  SynthStripe spec;
+  spec.cols = 80;
+  spec.v0 = 20.0;
+  spec.slope = 0.25;
+  spec.width_px = 1.5;
+  spec.read_noise_dn = 0.0;
+  StripeOptions o;
+  o.method = StripeMethod::kSteger;
+  o.noise.read_noise_dn = 0.0;
+  const auto pts = extract_stripe(test::render_stripe(spec, rng), o);
+  ASSERT_GT(pts.size(), 40u);
+  bool moved = false;
+  for (const StripePoint& p : pts) {
+    const double column = std::round(p.u);
+    EXPECT_LE(std::fabs(p.u - column), 0.5 + 1e-9);
+    moved |= std::fabs(p.u - column) > 0.01;
+    // Distance of (u, v) to the line v = v0 + s u.
+    const double d = (p.v - test::stripe_centre(spec, p.u)) / std::sqrt(1 + spec.slope * spec.slope);
+    EXPECT_LT(std::fabs(d), kLineDistanceTolPx) << "u = " << p.u;
+  }
+  EXPECT_TRUE(moved);  // a tilted line moves the point along the normal
+}
+
+TEST(StripeProfile, PointFieldsAreConsistent) {
+  std::vector<double> prof(64);
+  for (int r = 0; r < 64; ++r) prof[r] = 40 + test::integrated_gaussian(r, 30.2, 2.0, 1000);
+  for (StripeMethod m : {StripeMethod::kCentroid, StripeMethod::kGaussFit, StripeMethod::kSteger}) {
+    StripeOptions o;
+    o.method = m;
+    o.noise.read_noise_dn = 10.0;
+    const auto p = extract_stripe_profile(prof, o);
+    ASSERT_TRUE(p.has_value()) << to_string(m);
+    EXPECT_NEAR(p->width_px, 2.0, 0.05) << to_string(m);
+    EXPECT_NEAR(p->peak_dn, 1000.0, 20.0) << to_string(m);
+    EXPECT_NEAR(p->background_dn, 40.0, 1.0) << to_string(m);
+    EXPECT_FALSE(p->saturated);
+    EXPECT_GT(p->quality, 0.9);
+    EXPECT_LE(p->quality, 1.0);
+    EXPECT_GT(p->sigma_px, 0.0);
+  }
+}
+
+}  // namespace
+}  // namespace tracemet
