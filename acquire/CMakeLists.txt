@@ -16,10 +16,14 @@ add_library(tracemet_sim
   sim/artefact_sphere.cpp
   sim/sim_config.cpp
   sim/renderer.cpp
-  sim/virtual_scanner.cpp)
+  sim/virtual_scanner.cpp
+  sim/calib_pattern.cpp
+  sim/calib_renderer.cpp
+  sim/calib_poses.cpp
+  sim/calibration_views.cpp)
 target_include_directories(tracemet_sim PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tracemet_sim
-  PUBLIC tracemet_sim_mesh tracemet_sensor tracemet_camera tracemet_io tracemet_geometry tracemet_core
+  PUBLIC tracemet_sim_mesh tracemet_sensor tracemet_calib tracemet_camera tracemet_io tracemet_geometry tracemet_core
          opencv_core Eigen3::Eigen
   PRIVATE TBB::tbb)
 
@@ -27,3 +31,8 @@ target_link_libraries(tracemet_sim
 #   cmake --build <dir> --target tracemet_sim_write_configs && <dir>/acquire/tracemet_sim_write_configs acquire/sim/configs
 add_executable(tracemet_sim_write_configs EXCLUDE_FROM_ALL sim/write_configs_main.cpp)
 target_link_libraries(tracemet_sim_write_configs PRIVATE tracemet_sim)
+
+# Regenerates acquire/sim/configs/calib_*.json from the calibration-set presets (not built by
+# default): <dir>/acquire/tracemet_sim_write_calib_configs acquire/sim/configs
+add_executable(tracemet_sim_write_calib_configs EXCLUDE_FROM_ALL sim/calib_write_configs_main.cpp)
+target_link_libraries(tracemet_sim_write_calib_configs PRIVATE tracemet_sim)
