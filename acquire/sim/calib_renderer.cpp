@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "acquire/sim/calib_field.h"
+#include "acquire/sim/renderer.h"
 #include "core/error.h"
 
 namespace tracemet::sim {
@@ -302,30 +303,14 @@ RenderedCalibImage digitise(const cv::Mat& mean, const PhotometryConfig& p, int 
   require(mean.type() == CV_64FC1, "digitise", "needs a CV_64FC1 mean-electron image");
   require(bit_depth == 8 || bit_depth == 12 || bit_depth == 16, "digitise: bit_depth",
           "must be 8, 12 or 16");
-  // Same photometry as FrameRenderer::render (renderer.cpp), pixel for pixel.
   RenderedCalibImage out;
   const double max_dn = std::ldexp(1.0, bit_depth) - 1.0;
   out.image = cv::Mat(mean.rows, mean.cols, bit_depth == 8 ? CV_8UC1 : CV_16UC1);
   for (int row = 0; row < mean.rows; ++row) {
     const double* m = mean.ptr<double>(row);
     for (int col = 0; col < mean.cols; ++col) {
-      double e = m[col];
-      if (p.noise) {
-        const double var = (p.shot_noise ? std::max(e, 0.0) : 0.0) +
-                           p.read_noise_electrons * p.read_noise_electrons;
-        e += std::sqrt(var) * rng.normal();
-      }
       bool saturated = false;
-      if (e >= p.full_well_electrons) {
-        e = p.full_well_electrons;
-        saturated = true;
-      }
-      if (e < 0.0) e = 0.0;
-      double dn = std::floor(p.dn_per_electron * e + p.black_level_dn + 0.5);
-      if (dn >= max_dn) {
-        dn = max_dn;
-        saturated = true;
-      }
+      const double dn = digitise_pixel(m[col], p, max_dn, rng, &saturated);
       if (saturated) ++out.saturated_pixels;
       if (bit_depth == 8) {
         out.image.at<std::uint8_t>(row, col) = static_cast<std::uint8_t>(dn);

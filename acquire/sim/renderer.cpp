@@ -110,27 +110,13 @@ RenderedFrame FrameRenderer::render(double reading, Rng& rng) const {
   for (int row = 0; row < h; ++row) {
     const double* m = mean.ptr<double>(row);
     for (int col = 0; col < w; ++col) {
-      double e = m[col];
+      const double e = m[col];
       if (e - p.ambient_electrons > lit_threshold) {
         ++out.lit_pixels;
         if (row == 0 || row == h - 1) ++out.lit_border_pixels;
       }
-      if (p.noise) {
-        const double var =
-            (p.shot_noise ? e : 0.0) + p.read_noise_electrons * p.read_noise_electrons;
-        e += std::sqrt(var) * rng.normal();
-      }
       bool saturated = false;
-      if (e >= p.full_well_electrons) {
-        e = p.full_well_electrons;
-        saturated = true;
-      }
-      if (e < 0.0) e = 0.0;
-      double dn = std::floor(p.dn_per_electron * e + p.black_level_dn + 0.5);
-      if (dn >= max_dn) {
-        dn = max_dn;
-        saturated = true;
-      }
+      const double dn = digitise_pixel(e, p, max_dn, rng, &saturated);
       if (saturated) ++out.saturated_pixels;
       if (config_.bit_depth == 8) {
         out.image.at<std::uint8_t>(row, col) = static_cast<std::uint8_t>(dn);

@@ -22,6 +22,8 @@
 // on), so a frame depends only on (config, artefact, reading, rng state).
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <vector>
@@ -31,6 +33,32 @@
 #include "core/random.h"
 
 namespace tracemet::sim {
+
+// One pixel's digital number from its mean signal in electrons, with the photometry of
+// sim_config.h: Gaussian shot + read noise, full-well clip, rounding, ADC clip at max_dn.
+// Sets *saturated when either clip applies. Shared by the scan and calibration renderers so
+// that both sensors behave identically.
+[[nodiscard]] inline double digitise_pixel(double mean_e, const PhotometryConfig& p,
+                                           double max_dn, Rng& rng, bool* saturated) {
+  double e = mean_e;
+  if (p.noise) {
+    const double var = (p.shot_noise ? std::max(e, 0.0) : 0.0) +
+                       p.read_noise_electrons * p.read_noise_electrons;
+    e += std::sqrt(var) * rng.normal();
+  }
+  *saturated = false;
+  if (e >= p.full_well_electrons) {
+    e = p.full_well_electrons;
+    *saturated = true;
+  }
+  if (e < 0.0) e = 0.0;
+  double dn = std::floor(p.dn_per_electron * e + p.black_level_dn + 0.5);
+  if (dn >= max_dn) {
+    dn = max_dn;
+    *saturated = true;
+  }
+  return dn;
+}
 
 struct RenderedFrame {
   cv::Mat image;                      // CV_8UC1 (8 bit) or CV_16UC1 (12/16 bit), ROI size
