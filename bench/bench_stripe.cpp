@@ -31,6 +31,7 @@
 
 #include "core/random.h"
 #include "stripe/stripe.h"
+#include "stripe/stripe_internal.h"
 
 namespace {
 
@@ -193,6 +194,15 @@ double thread_seconds() {
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
+// Thread CPU seconds of the second of two back-to-back calls (the first warms the caches).
+template <typename F>
+double timed(F&& f) {
+  f();
+  const double t0 = thread_seconds();
+  f();
+  return thread_seconds() - t0;
+}
+
 void BM_StreamingSum(benchmark::State& state) {
   const cv::Mat& img = frame();
   for (auto _ : state) {
@@ -212,12 +222,6 @@ void BM_InterleavedRatios(benchmark::State& state) {
   const double sigma = options.prefilter_sigma_px;
   double t_ours = 0.0, t_cv = 0.0, t_sum = 0.0;
   for (auto _ : state) {
-    auto timed = [](auto&& f) {
-      f();
-      const double t0 = thread_seconds();
-      f();
-      return thread_seconds() - t0;
-    };
     t_ours += timed([&] {
       auto pts = tracemet::extract_stripe(img, options);
       benchmark::DoNotOptimize(pts.data());
@@ -236,6 +240,40 @@ void BM_InterleavedRatios(benchmark::State& state) {
   state.counters["centroid_Mpix/s"] = state.iterations() * frame().total() / t_ours / 1e6;
 }
 
+// Where the centroid path's time goes: its two kernels timed separately, interleaved with the
+// streaming sum like BM_InterleavedRatios, each as a fraction of the sum's time (the rest of
+// extract_stripe is the noise estimate and the output).
+void BM_CentroidStages(benchmark::State& state) {
+  namespace sd = tracemet::stripe_detail;
+  const cv::Mat& img = frame();
+  const sd::PlaneView view = sd::plane_view(img);
+  const sd::Context ctx = sd::make_context(StripeOptions{}, 255.0);
+  const sd::Isa isa = sd::best_isa();
+  std::vector<std::uint16_t> peaks;
+  sd::ColumnEstimates est;
+  double t_peak = 0.0, t_window = 0.0, t_noise = 0.0, t_all = 0.0, t_sum = 0.0;
+  const StripeOptions options;
+  for (auto _ : state) {
+    t_peak += timed([&] { sd::find_peak_rows(view, &peaks, isa); });
+    t_window += timed([&] { sd::window_centroid(view, peaks, ctx, &est, isa); });
+    t_noise += timed([&] { benchmark::DoNotOptimize(sd::pooled_read_noise_dn(est)); });
+    t_all += timed([&] {
+      auto pts = tracemet::extract_stripe(img, options);
+      benchmark::DoNotOptimize(pts.data());
+    });
+    t_sum += timed([&] {
+      auto s = streaming_sum(img);
+      benchmark::DoNotOptimize(s);
+    });
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["peak_us"] = 1e6 * t_peak / n;
+  state.counters["window_us"] = 1e6 * t_window / n;
+  state.counters["noise_us"] = 1e6 * t_noise / n;
+  state.counters["rest_us"] = 1e6 * (t_all - t_peak - t_window - t_noise) / n;
+  state.counters["sum_us"] = 1e6 * t_sum / n;
+}
+
 BENCHMARK_CAPTURE(BM_Stripe, centroid, StripeMethod::kCentroid)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Stripe, gauss, StripeMethod::kGaussFit)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Stripe, steger, StripeMethod::kSteger)->Unit(benchmark::kMicrosecond);
@@ -243,6 +281,7 @@ BENCHMARK(BM_OpenCvBaseline)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_StreamingSum)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_CvSum)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_InterleavedRatios)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CentroidStages)->Unit(benchmark::kMillisecond);
 
 // Console output as usual, plus the ratios of the medians (or of the single runs without
 // --benchmark_repetitions) at the end.

@@ -125,11 +125,58 @@ Context make_context(const StripeOptions& options, double saturation_dn) {
   return ctx;
 }
 
-double pooled_read_noise_dn(const std::vector<ColumnEstimate>& estimates) {
+void ColumnEstimates::resize(int columns) {
+  const auto n = static_cast<std::size_t>(columns);
+  v.resize(n);
+  for (std::vector<float>* a :
+       {&w_eff, &width_px, &half_window, &background_dn, &flux_dn, &flux_fraction,
+        &amplitude_dn, &inv_amplitude2, &inv_flux2, &sum_m2, &sum_a2, &sum_a2s,
+        &flank_abs_diff})
+    a->resize(n);
+  lo.resize(n);
+  hi.resize(n);
+  rejection.resize(n);
+  needs_span.resize(n);
+  saturated.resize(n);
+  flank_valid.resize(n);
+}
+
+ColumnEstimate ColumnEstimates::at(int u) const {
+  const auto i = static_cast<std::size_t>(u);
+  ColumnEstimate e;
+  e.v = v[i];
+  e.w_eff = w_eff[i];
+  e.width_px = width_px[i];
+  e.half_window = half_window[i];
+  e.background_dn = background_dn[i];
+  e.flux_dn = flux_dn[i];
+  e.flux_fraction = flux_fraction[i];
+  e.amplitude_dn = amplitude_dn[i];
+  e.inv_amplitude2 = inv_amplitude2[i];
+  e.inv_flux2 = inv_flux2[i];
+  e.sum_m2 = sum_m2[i];
+  e.sum_a2 = sum_a2[i];
+  e.sum_a2s = sum_a2s[i];
+  e.flank_abs_diff = flank_abs_diff[i];
+  e.lo = lo[i];
+  e.hi = hi[i];
+  e.rejection = rejection[i];
+  e.needs_span = needs_span[i] != 0;
+  e.saturated = saturated[i] != 0;
+  e.flank_valid = flank_valid[i] != 0;
+  return e;
+}
+
+double pooled_read_noise_dn(const ColumnEstimates& estimates) {
   thread_local std::vector<float> d;  // scratch reused across frames
-  d.clear();
-  for (const ColumnEstimate& e : estimates)
-    if (e.flank_valid) d.push_back(e.flank_abs_diff);
+  // The valid flanks, compacted without a branch per column.
+  d.resize(static_cast<std::size_t>(estimates.size()));
+  std::size_t valid = 0;
+  for (int u = 0; u < estimates.size(); ++u) {
+    d[valid] = estimates.flank_abs_diff[u];
+    valid += estimates.flank_valid[u];
+  }
+  d.resize(valid);
   if (d.empty()) return 0.0;
   // Median (of every 4th column when there are many), then the mean of all columns below 4x
   // the median: the mean keeps the estimator unbiased (E|Δ| is linear in σ), the cut drops
@@ -144,10 +191,9 @@ double pooled_read_noise_dn(const std::vector<ColumnEstimate>& estimates) {
   double sum = 0.0;
   int n = 0;
   for (float x : d) {
-    if (x <= cut) {
-      sum += x;
-      ++n;
-    }
+    const bool in = x <= cut;
+    sum += in ? x : 0.0f;
+    n += in;
   }
   // E|x1 - x2| = 2σ/√π for independent N(·, σ²) pixels.
   return n > 0 ? std::sqrt(M_PI) / 2.0 * sum / n : 0.0;
@@ -181,12 +227,21 @@ void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks, I
 }
 
 void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
-                     const Context& ctx, std::vector<ColumnEstimate>* out, Isa isa) {
+                     const Context& ctx, ColumnEstimates* out, Isa isa) {
 #if defined(TRACEMET_STRIPE_HAVE_AVX2)
   if (isa == Isa::kAvx2) return avx2::window_centroid(image, peaks, ctx, out);
 #endif
   (void)isa;
   base::window_centroid(image, peaks, ctx, out);
+}
+
+void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out,
+                  Isa isa) {
+#if defined(TRACEMET_STRIPE_HAVE_AVX2)
+  if (isa == Isa::kAvx2) return avx2::gate_columns(est, k, out);
+#endif
+  (void)isa;
+  base::gate_columns(est, k, out);
 }
 
 namespace {
@@ -197,7 +252,7 @@ std::vector<StripePoint> run(const PlaneView& view, const Context& ctx, StripeSu
   // Per-thread scratch reused across frames: the per-column estimates of a 2456-column frame
   // are ~160 KB, which malloc would otherwise map (and the kernel zero) for every frame.
   thread_local std::vector<std::uint16_t> peaks;
-  thread_local std::vector<ColumnEstimate> est;
+  thread_local ColumnEstimates est;
   const Isa isa = best_isa();
   find_peak_rows(view, &peaks, isa);
   window_centroid(view, peaks, ctx, &est, isa);
@@ -218,8 +273,17 @@ std::vector<StripePoint> run(const PlaneView& view, const Context& ctx, StripeSu
 
   std::vector<StripePoint> points;
   points.reserve(view.cols);
-  const double inv_sqrt_2pi = 1.0 / std::sqrt(2.0 * M_PI);
-  const double min_snr2 = o.min_snr * o.min_snr;
+  // SNR gate, σ and score of every column (stripe_internal.h). The gate: the amplitude (width
+  // clamped to the accepted range) over the noise at the peak, and the windowed flux over its
+  // own noise. The second rejects the single-pixel noise spikes that a narrow width would turn
+  // into a large amplitude; for stripes wider than ~1 px it is the weaker of the two
+  // (S/σ_S ≈ 1.02 sqrt(w) A/σ).
+  thread_local ColumnGate gate;
+  GateConstants gk;
+  gk.read_var = static_cast<float>(read_var);
+  gk.gain = static_cast<float>(gain);
+  gk.min_snr = static_cast<float>(o.min_snr);
+  gate_columns(est, gk, &gate, isa);
   // snr² = x² / var, +inf when noise-free.
   auto snr2_of = [](double x, double var) {
     return var > 0.0 ? x * x / var : std::numeric_limits<double>::infinity();
@@ -230,77 +294,59 @@ std::vector<StripePoint> run(const PlaneView& view, const Context& ctx, StripeSu
     q = std::min(std::max(q, 0.0f), 1.0f);
     return saturated ? 0.5 * q : static_cast<double>(q);
   };
-  // The same from the two SNR tests (1/snr² = var/x², the larger one counts), in float.
-  auto quality2 = [&](double x1, double var1, double x2, double var2, bool saturated) {
-    const float inv =
-        std::max(static_cast<float>(var1) / static_cast<float>(x1 * x1),
-                 static_cast<float>(var2) / static_cast<float>(x2 * x2));
-    float q = 1.0f - min_snr_f * std::sqrt(inv);
-    q = std::min(std::max(q, 0.0f), 1.0f);
+  // The gate's score from the two SNR tests (1/snr² = var/x², the larger one counts).
+  auto quality2 = [&](int u, bool saturated) {
+    const float q = gate.quality[u];
     return saturated ? 0.5 * q : static_cast<double>(q);
   };
+  int count[5] = {};  // per StripeRejection value
+  static_assert(static_cast<int>(StripeRejection::kFit) == 4, "count[] covers every value");
   for (int u = 0; u < view.cols; ++u) {
-    const ColumnEstimate& e = est[u];
-    StripeRejection why = e.rejection;
-    StripePoint p;
+    StripeRejection why = est.rejection[u];
+    if (why == StripeRejection::kNone && !gate.pass[u]) why = StripeRejection::kLowSnr;
     if (why == StripeRejection::kNone) {
-      // SNR gate: the amplitude (width clamped to the accepted range) over the noise at the
-      // peak, and the windowed flux over its own noise. The second rejects the single-pixel
-      // noise spikes that a narrow width would turn into a large amplitude; for stripes wider
-      // than ~1 px it is the weaker of the two (S/σ_S ≈ 1.02 sqrt(w) A/σ).
-      const double w = std::min(std::max<double>(e.width_px, o.min_width_px), o.max_width_px);
-      const double flux = e.flux_dn;
-      const double amplitude = flux * inv_sqrt_2pi / (e.flux_fraction * w);
-      const double var_amp = read_var + gain * std::max(amplitude, 0.0);
-      const double var_flux = read_var * e.sum_m2 + gain * std::max(flux, 0.0);
-      // snr² >= min_snr² for both, without divisions.
-      if (!(amplitude > 0.0) || !(amplitude * amplitude >= min_snr2 * var_amp) ||
-          !(flux * flux >= min_snr2 * var_flux))
-        why = StripeRejection::kLowSnr;
-      if (why == StripeRejection::kNone) {
-        switch (o.method) {
-          case StripeMethod::kCentroid:
-            p.u = u;
-            p.v = e.v;
-            p.sigma_px = std::sqrt(static_cast<float>(
-                std::max(read_var * e.sum_a2 + gain * e.sum_a2s, 0.0)));  // float: a 1σ
-            p.width_px = e.width_px;
-            p.peak_dn = amplitude;
-            p.background_dn = e.background_dn;
-            p.quality = quality2(amplitude, var_amp, flux, var_flux, e.saturated);
-            break;
-          case StripeMethod::kGaussFit: {
-            double chi2 = 1.0;
-            why = gauss_fit_column(view, u, e, ctx, read_var, gain, &p, &chi2);
-            const double fit_snr2 =
-                std::min(snr2_of(p.peak_dn, read_var + gain * std::max(p.peak_dn, 0.0)),
-                         snr2_of(flux, var_flux));
-            p.quality = quality_of(fit_snr2, e.saturated) / std::sqrt(std::max(1.0, chi2));
-            break;
-          }
-          case StripeMethod::kSteger:
-            why = steger_column(view, u, e, ctx, read_var, gain, &p);
-            p.width_px = e.width_px;
-            p.peak_dn = amplitude;
-            p.background_dn = e.background_dn;
-            p.quality = quality2(amplitude, var_amp, flux, var_flux, e.saturated);
-            break;
+      const bool saturated = est.saturated[u] != 0;
+      const double amplitude = est.amplitude_dn[u];
+      StripePoint p;
+      switch (o.method) {
+        case StripeMethod::kCentroid:
+          // Constructed in place: this loop runs for every column of every frame.
+          points.push_back(StripePoint{static_cast<double>(u), est.v[u], gate.sigma_px[u],
+                                       est.width_px[u], amplitude, est.background_dn[u],
+                                       saturated, quality2(u, saturated)});
+          break;
+        case StripeMethod::kGaussFit: {
+          double chi2 = 1.0;
+          why = gauss_fit_column(view, u, est.at(u), ctx, read_var, gain, &p, &chi2);
+          const double flux = est.flux_dn[u];
+          const double var_flux = read_var * est.sum_m2[u] + gain * std::max(flux, 0.0);
+          const double fit_snr2 =
+              std::min(snr2_of(p.peak_dn, read_var + gain * std::max(p.peak_dn, 0.0)),
+                       snr2_of(flux, var_flux));
+          p.quality = quality_of(fit_snr2, saturated) / std::sqrt(std::max(1.0, chi2));
+          p.saturated = saturated;
+          if (why == StripeRejection::kNone) points.push_back(p);
+          break;
         }
-        p.saturated = e.saturated;
+        case StripeMethod::kSteger:
+          why = steger_column(view, u, est.at(u), ctx, read_var, gain, &p);
+          p.width_px = est.width_px[u];
+          p.peak_dn = amplitude;
+          p.background_dn = est.background_dn[u];
+          p.quality = quality2(u, saturated);
+          p.saturated = saturated;
+          if (why == StripeRejection::kNone) points.push_back(p);
+          break;
       }
+      if (why == StripeRejection::kNone) s.saturated += saturated;
     }
+    ++count[static_cast<int>(why)];
     if (rejections) (*rejections)[u] = why;
-    switch (why) {
-      case StripeRejection::kNone:
-        points.push_back(p);
-        s.saturated += p.saturated;
-        break;
-      case StripeRejection::kLowSnr: ++s.rejected_low_snr; break;
-      case StripeRejection::kBorder: ++s.rejected_border; break;
-      case StripeRejection::kWidth: ++s.rejected_width; break;
-      case StripeRejection::kFit: ++s.rejected_fit; break;
-    }
   }
+  s.rejected_low_snr = count[static_cast<int>(StripeRejection::kLowSnr)];
+  s.rejected_border = count[static_cast<int>(StripeRejection::kBorder)];
+  s.rejected_width = count[static_cast<int>(StripeRejection::kWidth)];
+  s.rejected_fit = count[static_cast<int>(StripeRejection::kFit)];
   s.found = static_cast<int>(points.size());
   if (summary && !points.empty()) {  // only when asked for: O(n) selection
     std::vector<float> sig(points.size());
@@ -337,14 +383,8 @@ std::vector<StripePoint> extract_stripe(const cv::Mat& image, const StripeOption
   const double saturation =
       options.saturation_dn > 0.0 ? options.saturation_dn : std::ldexp(1.0, bits) - 1.0;
 
-  stripe_detail::PlaneView view;
-  view.data = image.data;
-  view.step = image.step[0];
-  view.rows = image.rows;
-  view.cols = image.cols;
-  view.depth = image.depth();
   const stripe_detail::Context ctx = stripe_detail::make_context(options, saturation);
-  return stripe_detail::run(view, ctx, summary, nullptr);
+  return stripe_detail::run(stripe_detail::plane_view(image), ctx, summary, nullptr);
 }
 
 std::optional<StripePoint> extract_stripe_profile(const std::vector<double>& profile_dn,

@@ -35,6 +35,11 @@ struct PlaneView {
   }
 };
 
+// The view of a single-channel cv::Mat (CV_8U, CV_16U or CV_32F; not checked here).
+[[nodiscard]] inline PlaneView plane_view(const cv::Mat& image) {
+  return PlaneView{image.data, image.step[0], image.rows, image.cols, image.depth()};
+}
+
 // Constants derived once per call from the options and the image.
 struct Context {
   StripeOptions options;
@@ -54,8 +59,9 @@ struct Context {
 
 [[nodiscard]] Context make_context(const StripeOptions& options, double saturation_dn);
 
-// Result of the window-centroid stage, run for every column and every method (it is the
-// kCentroid estimate and the initialisation of kGaussFit and kSteger).
+// Result of the window-centroid stage for one column, run for every column and every method
+// (it is the kCentroid estimate and the initialisation of kGaussFit and kSteger). The stage
+// itself fills ColumnEstimates below, one array per field.
 struct ColumnEstimate {
   double v = 0.0;               // centroid row, px
   float w_eff = 0.0f;           // 1σ of the filtered profile, px
@@ -64,6 +70,12 @@ struct ColumnEstimate {
   float background_dn = 0.0f;
   float flux_dn = 0.0f;         // S = Σ m_k (f_k - b) in the last window
   float flux_fraction = 1.0f;   // erf(h / (w_eff sqrt 2)): part of the flux inside the window
+  // Amplitude A of the Gaussian above background, DN: S / (flux_fraction · sqrt(2π) · w), with
+  // w = width_px clamped to [min_width_px, max_width_px]; and 1/A², 1/S² for the SNR score.
+  // Computed with the window (vectorised) so that the per-point output needs no division.
+  float amplitude_dn = 0.0f;
+  float inv_amplitude2 = 0.0f;
+  float inv_flux2 = 0.0f;
   // Σ m_k² of the window: var(S) ≈ read_var · sum_m2 + gain · S (the prefilter only lowers it).
   float sum_m2 = 0.0f;
   // Noise propagation: var(v) = read_var · sum_a2 + gain · sum_a2s.
@@ -78,7 +90,42 @@ struct ColumnEstimate {
   bool flank_valid = false;
 };
 
-// The vector kernels (peak search, window centroid) exist for the build's baseline ISA and,
+// The window-centroid stage's results for all columns, one array per field of ColumnEstimate
+// (same meaning): the 16-lane kernel stores a field of 16 columns with one vector store, and
+// the output pass reads each field in column order. The fields of a column whose rejection is
+// not kNone are unspecified, except flank_valid / flank_abs_diff (valid if flank_valid).
+struct ColumnEstimates {
+  std::vector<double> v;
+  std::vector<float> w_eff, width_px, half_window, background_dn, flux_dn, flux_fraction,
+      amplitude_dn, inv_amplitude2, inv_flux2, sum_m2, sum_a2, sum_a2s, flank_abs_diff;
+  std::vector<int> lo, hi;
+  std::vector<StripeRejection> rejection;
+  std::vector<std::uint8_t> needs_span, saturated, flank_valid;
+
+  [[nodiscard]] int size() const { return static_cast<int>(v.size()); }
+  void resize(int columns);  // contents unspecified: window_centroid writes every column
+  [[nodiscard]] ColumnEstimate at(int u) const;  // one column (Gauss fit, Steger, tests)
+};
+
+// The SNR gate of every column (see stripe.cpp), computed 16 columns at a time from the
+// window stage's amplitude A, flux S and noise sums, in float:
+//   var_A = read_var + gain·max(A, 0),  var_S = read_var·sum_m2 + gain·max(S, 0),
+//   pass  = A > 0 and A² >= min_snr²·var_A and S² >= min_snr²·var_S,
+//   sigma_px = sqrt(read_var·sum_a2 + gain·sum_a2s)      (the centroid's 1σ, px),
+//   quality  = clamp(1 - min_snr·sqrt(max(var_A/A², var_S/S²)), 0, 1)  (the score, before the
+//              halving of saturated points).
+// Whatever est.rejection says: the caller combines the two.
+struct GateConstants {
+  float read_var = 0.0f;  // DN²
+  float gain = 0.0f;      // dn_per_electron
+  float min_snr = 0.0f;
+};
+struct ColumnGate {
+  std::vector<std::uint8_t> pass;
+  std::vector<float> sigma_px, quality;
+};
+
+// The vector kernels (peak search, window centroid, gate) exist for the build's baseline ISA and,
 // on x86-64 with GCC, for AVX2; both give identical results. extract_stripe uses best_isa().
 enum class Isa { kBase, kAvx2 };
 [[nodiscard]] bool isa_available(Isa isa);  // compiled in and supported by this CPU
@@ -92,22 +139,26 @@ void find_peak_rows_reference(const PlaneView& image, std::vector<std::uint16_t>
 
 // Window-centroid stage for every column: `out` gets image.cols entries.
 void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
-                     const Context& ctx, std::vector<ColumnEstimate>* out, Isa isa);
+                     const Context& ctx, ColumnEstimates* out, Isa isa);
+// The SNR gate above for every column of `est`: `out` gets est.size() entries.
+void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out, Isa isa);
 
 // The per-ISA implementations behind the two functions above.
 namespace base {
 void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks);
 void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
-                     const Context& ctx, std::vector<ColumnEstimate>* out);
+                     const Context& ctx, ColumnEstimates* out);
+void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out);
 }  // namespace base
 namespace avx2 {
 void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks);
 void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
-                     const Context& ctx, std::vector<ColumnEstimate>* out);
+                     const Context& ctx, ColumnEstimates* out);
+void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out);
 }  // namespace avx2
 
 // Robust pooled read noise (DN) from the flank estimates of the columns; 0 if none is valid.
-[[nodiscard]] double pooled_read_noise_dn(const std::vector<ColumnEstimate>& estimates);
+[[nodiscard]] double pooled_read_noise_dn(const ColumnEstimates& estimates);
 
 // kGaussFit / kSteger for one column initialised by `est` (rejection == kNone). Fill `out`
 // (u, v, sigma_px, width_px, peak_dn, background_dn; `chi2_per_dof` for the fit) and return

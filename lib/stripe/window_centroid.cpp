@@ -1,13 +1,15 @@
 // Window-centroid stage (kCentroid, and the initialisation of the other methods).
 //
-// Per column, starting at the peak row p of the streaming pass:
+// Per column, starting at the vertex of the parabola through the filtered rows p-1, p, p+1
+// around the peak row p of the streaming pass:
 //   f_k  = Σ_i G_i I_{k+i}                       Gaussian prefilter along v (seed 004 eq 3.26)
 //   b    = mean of the raw flank pixels just outside the window
 //   m_k  = clamp(h + 1/2 - |k - c_w|, 0, 1)      window of half-width h = k_w · w_eff around c_w
 //   S = Σ m_k (f_k - b),  M1 = Σ m_k (f_k - b)(k - c_w),  M2 = Σ m_k (f_k - b)(k - c_w)²
 //   c    = c_w + (M1/S) / (1 - κ)                 Newton step onto the fixed point c = c_w
 //   w_eff from M2/S - (M1/S)² by inverting the variance of a Gaussian truncated to ±h
-// iterated until the Newton step is < 0.03 px and the width has settled (kWidthIterations). At
+// iterated until the Newton step is < kCentreTolPx and the width has settled (kWidthRelTol,
+// kWidthIterations); from the sub-pixel start most columns stop after one window. At
 // the fixed point the window is symmetric about c, so for a symmetric stripe the background and
 // the truncation cancel. κ = ∂(c_w + M1/S)/∂c_w is its value for a Gaussian profile, a
 // constant (see run_block). The window edges leave a phase-periodic error of ≤ 0.004 px at
@@ -19,8 +21,9 @@
 // AVX2 registers): one contiguous load + convert per row gathers all 16 columns, and every
 // filter, sum and update runs on all lanes at once without reassociating any sum (each lane
 // keeps its own order), so a lane computes exactly what the 1-lane path computes, and the SSE2
-// and AVX2 builds agree bit for bit. Per-lane scalar code is left for the gathers from the
-// prefix sums (flank background, flank noise), the truncation table and the rare rejections.
+// and AVX2 builds agree bit for bit. The per-lane reads from the prefix sums (flank background,
+// flank noise) and the tables are gathers (vgatherdps with AVX2); per-lane scalar code is left
+// for the rare rejections and the final stores.
 // Columns whose peak is far from the block's median (noise, steep stripes) or whose window
 // outgrows the span are redone alone. The span and the first width guess come from the
 // previous block (stripes vary slowly along u), so a column's result can differ from the
@@ -59,9 +62,16 @@ namespace {
 constexpr int kLanes = 16;
 constexpr int kMaxPeakSpread = 6;       // lanes within ±6 rows of the block's median peak
 // Convergence of the window centre: the last Newton step. What it leaves is the error of that
-// step, (κ_true - κ)/(1 - κ) · step, ~0.001 px for a 0.03 px step on a Gaussian stripe.
-constexpr float kCentreTolPx = 0.03f;
-constexpr float kWidthRelTol = 0.05f;   // convergence of the window width
+// step, ε · step with ε = (κ_true - κ)/(1 - κ) ≈ 0.03 for a Gaussian stripe in a window within
+// 10 % of k_w widths: ≤ 0.002 px at the tolerance, ~0.0006 px typically, because the first
+// step from the sub-pixel start is ~0.02 px (the noise of the 3-row parabola against the
+// window's). 0.07 px is ~3σ of that first step at SNR 90, so ~1 % of the columns take a second
+// window; a tolerance below the noise of the start would send most 16-lane blocks into one.
+constexpr float kCentreTolPx = 0.07f;
+// Convergence of the window width. The width estimate of one column scatters by ~2.5 % at SNR
+// 90, so a 5 % test sent ~5 % of the columns (and most blocks) into another window for noise.
+// Within ±10 % of k_w · w_eff the window edges stay below 2.6 % of the peak.
+constexpr float kWidthRelTol = 0.10f;
 // The window width follows the estimate until it changes by < 5 % or for at most three
 // updates (a factor 3 each reaches any accepted width from the first guess), then it is frozen:
 // at low SNR the background of the few flank pixels changes with the window size and the width
@@ -143,12 +153,6 @@ inline V from_lanes(const float* in) {
   std::memcpy(&v, in, sizeof(V));
   return v;
 }
-template <typename V>
-inline float lane(const V& v, int l) {
-  float x;
-  std::memcpy(&x, reinterpret_cast<const char*>(&v) + sizeof(float) * l, sizeof(float));
-  return x;
-}
 
 // Slices: the hot loops run over one native vector (or the single float) at a time across all
 // rows, so that their ~10 live values fit the 16 vector registers (a loop over whole 16-lane
@@ -227,6 +231,83 @@ inline Fv sfloor(Fv x) {
 template <typename S>
 inline S sceil(S x) {
   return -sfloor(-x);
+}
+#if defined(TRACEMET_STRIPE_AVX2)
+inline Fv ssqrt(Fv x) { return reinterpret_cast<Fv>(_mm256_sqrt_ps(x)); }
+#elif defined(__SSE2__)
+inline Fv ssqrt(Fv x) { return reinterpret_cast<Fv>(_mm_sqrt_ps(x)); }
+#else
+inline Fv ssqrt(Fv x) {
+  for (int i = 0; i < kVecLanes; ++i) x[i] = std::sqrt(x[i]);
+  return x;
+}
+#endif
+inline float ssqrt(float x) { return std::sqrt(x); }  // sqrtss: the same IEEE result as sqrtps
+
+// Integer slices: row and table indices of each lane.
+template <int N>
+using ISlice = std::conditional_t<N == 1, int, Iv>;
+inline int to_int(float x) { return static_cast<int>(x); }  // truncation, as cvttps2dq
+inline Iv to_int(Fv x) { return __builtin_convertvector(x, Iv); }
+inline float to_float(int i) { return static_cast<float>(i); }
+inline Fv to_float(Iv i) { return __builtin_convertvector(i, Fv); }
+// Gathers p[idx] lane by lane (AVX2: vgatherdps; elsewhere a loop). They replace the per-lane
+// scalar code that read the prefix sums and the tables, which cost more than the vector work.
+inline float gather(const float* p, int idx) { return p[idx]; }
+inline Fv gather(const float* p, Iv idx) {
+#if defined(TRACEMET_STRIPE_AVX2)
+  return reinterpret_cast<Fv>(_mm256_i32gather_ps(p, reinterpret_cast<__m256i>(idx), 4));
+#else
+  Fv r;
+  for (int i = 0; i < kVecLanes; ++i) r[i] = p[idx[i]];
+  return r;
+#endif
+}
+// Offsets of the lanes of slice q inside one row of a lane array (row-major, N floats a row).
+template <int N>
+inline ISlice<N> lane_offsets(int q) {
+  if constexpr (N == 1) {
+    (void)q;
+    return 0;
+  } else {
+    Iv r;
+    for (int i = 0; i < kVecLanes; ++i) r[i] = q * kVecLanes + i;
+    return r;
+  }
+}
+// Smallest / largest lane of a slice.
+inline float hmin(float x) { return x; }
+inline float hmax(float x) { return x; }
+inline float hmin(Fv x) {
+  float r = x[0];
+  for (int i = 1; i < kVecLanes; ++i) r = std::min(r, x[i]);
+  return r;
+}
+inline float hmax(Fv x) {
+  float r = x[0];
+  for (int i = 1; i < kVecLanes; ++i) r = std::max(r, x[i]);
+  return r;
+}
+// Loads the ints p[0 .. lanes of a slice).
+template <int N>
+inline ISlice<N> load_ints(const int* p) {
+  ISlice<N> x;
+  std::memcpy(&x, p, sizeof(x));
+  return x;
+}
+// Stores base + x (relative rows) of a slice's lanes as doubles (the centre) or ints (rows).
+inline void store_rows(float x, int base, double* out) {
+  *out = static_cast<double>(base) + static_cast<double>(x);
+}
+inline void store_rows(float x, int base, int* out) { *out = base + static_cast<int>(x); }
+typedef double Dv __attribute__((vector_size(kVecLanes * sizeof(double))));
+inline void store_rows(Fv x, int base, double* out) {
+  const Dv d = Dv{} + static_cast<double>(base) + __builtin_convertvector(x, Dv);
+  std::memcpy(out, &d, sizeof(d));
+}
+inline void store_rows(Fv x, int base, int* out) {
+  const Iv i = base + to_int(x);
+  std::memcpy(out, &i, sizeof(i));
 }
 
 // Symmetric FIR on one slice: out[j] = Σ_{i=-R..R} g[|i|] src[j+i] for j = a..b, with the taps
@@ -331,20 +412,28 @@ class Tables {
     static const Tables tables;
     return tables;
   }
-  [[nodiscard]] float t_from_s(float s) const {
-    if (!(s > kSMin)) return kTMin;
-    if (s >= kSMax) return s;  // τ = 1 within 1e-20 beyond t = 12
-    const float x = (s - kSMin) * kSInvStep;
-    const int i = std::min(static_cast<int>(x), kN - 2);
-    const float f = x - static_cast<float>(i);
-    return t_[i] + f * (t_[i + 1] - t_[i]);
+  // On a slice of lanes (one float, or one native vector with gathers), so that the iteration
+  // has no per-lane scalar code; the indices of lanes that take another branch (or are NaN)
+  // are kept inside the tables.
+  // t_from_s: t = h / σ from s = h / rms, linear interpolation in the table of s(t).
+  template <typename S>
+  [[nodiscard]] S t_from_s_lanes(S s) const {
+    const auto lo = mnot(s > sbc<S>(kSMin)), hi = s >= sbc<S>(kSMax);
+    const S x = msel(mor(lo, hi), S{}, (s - kSMin) * kSInvStep);
+    const auto i = to_int(smin(x, sbc<S>(static_cast<float>(kN - 2))));
+    const S f = x - to_float(i);
+    const S t0 = gather(t_.data(), i), t1 = gather(t_.data(), i + 1);
+    return msel(lo, sbc<S>(kTMin), msel(hi, s, t0 + f * (t1 - t0)));
   }
-  [[nodiscard]] float erf(float x) const {  // x >= 0; |error| < 2e-6
-    if (!(x < kErfMax)) return 1.0f;
-    const float y = x * kErfInvStep;
-    const int i = static_cast<int>(y);
-    const float f = y - static_cast<float>(i);
-    return erf_[i] + f * (erf_[i + 1] - erf_[i]);
+  // erf(x) for x >= 0, |error| < 2e-6.
+  template <typename S>
+  [[nodiscard]] S erf_lanes(S x) const {
+    const auto in = x < sbc<S>(kErfMax);
+    const S y = msel(in, x * kErfInvStep, S{});
+    const auto i = to_int(y);
+    const S f = y - to_float(i);
+    const S e0 = gather(erf_.data(), i), e1 = gather(erf_.data(), i + 1);
+    return msel(in, e0 + f * (e1 - e0), sbc<S>(1.0f));
   }
 
  private:
@@ -392,15 +481,14 @@ struct Workspace {
   }
 };
 
-enum LaneState : std::uint8_t { kConverged, kRejected };
-
 // Window centroid for the N columns u0..u0+N-1 in the row span [base, base + J) (relative
 // row j = image row base + j). `start` holds each lane's first centre (relative row) and
-// `skip` lanes that must not be processed (they are left for the 1-lane pass). Writes out[l].
+// `skip` lanes that must not be processed (they are left for the 1-lane pass). Writes columns
+// u0..u0+N-1 of `out`.
 template <typename T, int N>
 void run_block(const PlaneView& im, int u0, int base, int J, const int* start, const bool* skip,
                float we_init, const Context& ctx, Workspace<typename Lanes<N>::V>& ws,
-               ColumnEstimate* out) {
+               ColumnEstimates& out) {
   using V = typename Lanes<N>::V;
   const int rp = ctx.prefilter_radius;
   ws.reserve(J, rp);
@@ -427,30 +515,36 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
   // border check keeps every window and flank inside the image). prefix[j] = Σ_{i<j} (raw_i -
   // raw_0) gives each lane's flank sums with four reads (the offset keeps float sums exact to
   // < 0.01 DN for 16-bit data).
-  for (int j = 0; j < J; ++j) {
-    const int r = base + j;
-    raw[j] = (r >= 0 && r < im.rows) ? load_row<T, N>(im.row<T>(r), u0) : V{};
-  }
-  using S = Slice<N>;
-  S gb[kMaxRadius + 1];  // prefilter taps g[0..rp] (symmetric), broadcast once
-  for (int i = 0; i <= rp; ++i) gb[i] = sbc<S>(G[rp + i]);
   // dprefix[j] = Σ_{i<j} |raw_{i+1} - raw_i| gives the flank noise estimate the same way.
+  // One pass: load a row, extend both prefix sums of every slice.
+  using S = Slice<N>;
+  constexpr int Q = kSlices<N>;
   V* dprefix = ws.dprefix.data();
+  const int j_in = std::clamp(-base, 0, J), j_out = std::clamp(im.rows - base, j_in, J);
+  auto load = [&](int j) {
+    return j >= j_in && j < j_out ? load_row<T, N>(im.row<T>(base + j), u0) : V{};
+  };
+  raw[0] = load(0);
   const V ref = raw[0];
   prefix[0] = V{};
   dprefix[0] = V{};
-  for (int q = 0; q < kSlices<N>; ++q) {
-    const S r0 = sl(ref, q);
-    S acc{}, dacc{};
-    for (int j = 0; j + 1 < J; ++j) {
-      acc += sl(raw[j], q) - r0;
-      sl(prefix[j + 1], q) = acc;
-      dacc += sabs(sl(raw[j + 1], q) - sl(raw[j], q));
-      sl(dprefix[j + 1], q) = dacc;
+  S acc[Q], dacc[Q];
+  for (int q = 0; q < Q; ++q) acc[q] = dacc[q] = S{};
+  for (int j = 1; j < J; ++j) {
+    raw[j] = load(j);
+    for (int q = 0; q < Q; ++q) {
+      acc[q] += sl(raw[j - 1], q) - sl(ref, q);
+      sl(prefix[j], q) = acc[q];
+      dacc[q] += sabs(sl(raw[j], q) - sl(raw[j - 1], q));
+      sl(dprefix[j], q) = dacc[q];
     }
-    sl(prefix[J], q) = acc + (sl(raw[J - 1], q) - r0);
-    sl(dprefix[J], q) = dacc;
   }
+  for (int q = 0; q < Q; ++q) {
+    sl(prefix[J], q) = acc[q] + (sl(raw[J - 1], q) - sl(ref, q));
+    sl(dprefix[J], q) = dacc[q];
+  }
+  S gb[kMaxRadius + 1];  // prefilter taps g[0..rp] (symmetric), broadcast once
+  for (int i = 0; i <= rp; ++i) gb[i] = sbc<S>(G[rp + i]);
 
   int f_lo = J, f_hi = -1;  // rows of filt computed so far (inclusive)
   auto filter_rows = [&](int a, int b) {  // filt[a..b]
@@ -473,34 +567,60 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
 
   // Lane state, all in vectors: centre (relative to base), width, active / converged masks and
   // the last evaluated window (centre, half-width, background, flux, the width estimated in
-  // it, first and last row). Per-lane scalar code is left for the gathers from the prefix sums
-  // and the truncation table, and for the rare rejections.
+  // it, first and last row).
   using M = Mask<N>;
-  constexpr int Q = kSlices<N>;
   V c{}, we{}, lc{}, lh{}, lb{}, ls{}, lw{}, llo{}, lhi{};
   M act[Q], conv[Q];
   {
-    float c0[N], w0[N];
-    for (int l = 0; l < N; ++l) {
-      // Only what a rejected lane reports; a converged lane's fields are all written below.
-      out[l].rejection = StripeRejection::kFit;
-      out[l].needs_span = skip[l];
-      out[l].flank_valid = false;
-      c0[l] = static_cast<float>(start[l]);
-      w0[l] = we_init;
-    }
-    c = from_lanes<V>(c0);
-    we = from_lanes<V>(w0);
+    // Only what a rejected lane reports; a converged lane's fields are all written below.
+    std::fill_n(out.rejection.data() + u0, N, StripeRejection::kFit);
+    static_assert(sizeof(bool) == 1, "skip[] is copied as bytes");
+    std::memcpy(out.needs_span.data() + u0, skip, N);
+    std::memset(out.flank_valid.data() + u0, 0, N);
+    bool any_skip = false;
+    for (int l = 0; l < N; ++l) any_skip |= skip[l];
     for (int q = 0; q < Q; ++q) {
+      sl(c, q) = to_float(load_ints<N>(start + q * (N == 1 ? 1 : kVecLanes)));
+      sl(we, q) = sbc<S>(we_init);
       act[q] = mask_all<N>();
       conv[q] = mnot(mask_all<N>());
     }
+    if (any_skip) {
+      for (int l = 0; l < N; ++l) {
+        if (!skip[l]) continue;
+        if constexpr (N == 1) {
+          act[0] = false;
+        } else {
+          act[l / kVecLanes][l % kVecLanes] = 0;
+        }
+      }
+    }
+  }
+  // Sub-pixel start: the vertex of the parabola through the three filtered rows around each
+  // peak (clamped to ±0.5 px). The Newton step of the first window then leaves an error of
+  // ~ε·|c0 − c*| (ε = (κ_true − κ)/(1 − κ), see kCentreTolPx), so most lanes converge in the
+  // first window instead of the second.
+  {
+    int s_lo = J, s_hi = -1;
     for (int l = 0; l < N; ++l) {
-      if (!skip[l]) continue;
-      if constexpr (N == 1) {
-        act[0] = false;
-      } else {
-        act[l / kVecLanes][l % kVecLanes] = 0;
+      if (skip[l]) continue;
+      s_lo = std::min(s_lo, start[l]);
+      s_hi = std::max(s_hi, start[l]);
+    }
+    if (s_hi >= s_lo) {
+      ensure_filtered(s_lo - 1, s_hi + 1);
+      const float* filt_f = reinterpret_cast<const float*>(filt);
+      for (int q = 0; q < Q; ++q) {
+        // Skipped lanes read a row that is filtered; their centre is not changed.
+        const S row = smin(smax(sl(c, q), sbc<S>(static_cast<float>(s_lo))),
+                           sbc<S>(static_cast<float>(s_hi)));
+        const ISlice<N> idx = to_int(row) * N + lane_offsets<N>(q);
+        const S fm = gather(filt_f, idx - N), f0 = gather(filt_f, idx),
+                fp = gather(filt_f, idx + N);
+        const S den = fm - 2.0f * f0 + fp;
+        const M peak = den < S{};
+        const S d = msel(peak, (0.5f * (fm - fp)) / msel(peak, den, sbc<S>(-1.0f)), S{});
+        sl(c, q) = msel(act[q], sl(c, q) + smin(smax(d, sbc<S>(-0.5f)), sbc<S>(0.5f)), sl(c, q));
       }
     }
   }
@@ -509,9 +629,9 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
     for (int l = 0; bits != 0; ++l, bits >>= 1) {
       if (!(bits & 1)) continue;
       if (why == StripeRejection::kNone)  // the span, not the lane, was too short
-        out[l].needs_span = true;
+        out.needs_span[u0 + l] = 1;
       else
-        out[l].rejection = why;
+        out.rejection[u0 + l] = why;
     }
   };
   const float a_min = static_cast<float>(std::max(margin, margin - base));
@@ -520,9 +640,8 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
   const float border_hi = static_cast<float>(im.rows - 1 - margin - base);
 
   const int max_it = ctx.options.max_window_iterations;
-  float bv[N] = {};  // background of each lane's current window rows [prev_a, prev_b]
-  int prev_a[N], prev_b[N];
-  for (int l = 0; l < N; ++l) prev_a[l] = prev_b[l] = -1;
+  const float* prefix_f = reinterpret_cast<const float*>(prefix);
+  const float kNoRow = 1e9f;
   for (int it = 0; it < max_it; ++it) {
     // Window rows [a, b] and the border / span checks, vectorised.
     V va{}, vbr{}, vh{};
@@ -543,37 +662,33 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
     if (border_bits) reject(border_bits, StripeRejection::kBorder);
     if (span_bits) reject(span_bits, StripeRejection::kNone);
 
-    // Per lane: background from the prefix sums, and the union / common interior of the rows.
-    float A[N], B[N], H[N];
-    to_lanes(va, A);
-    to_lanes(vbr, B);
-    to_lanes(vh, H);
-    int ulo = J, uhi = -1, ilo = 0, ihi = J;
-    for (int l = 0; l < N; ++l) {
-      if (H[l] < 0.0f) continue;
-      const int a = static_cast<int>(A[l]), b = static_cast<int>(B[l]);
-      if (a != prev_a[l] || b != prev_b[l]) {  // same rows, same flanks: keep the background
-        const float sb = lane(prefix[a], l) - lane(prefix[a - flank], l) +
-                         lane(prefix[b + flank + 1], l) - lane(prefix[b + 1], l);
-        bv[l] = sb * inv_2flank + lane(ref, l);
-        prev_a[l] = a;
-        prev_b[l] = b;
-      }
-      ulo = std::min(ulo, a);
-      uhi = std::max(uhi, b);
-      ilo = std::max(ilo, a + 1);
-      ihi = std::min(ihi, b - 1);
+    // Background of each lane from the prefix sums (four gathers; lanes without a window read
+    // row `flank`, inside the span), and the union / common interior of the windows' rows.
+    V vb{};
+    float ulo_f = kNoRow, uhi_f = -kNoRow, ilo_f = -kNoRow, ihi_f = kNoRow;
+    for (int q = 0; q < Q; ++q) {
+      const M on = sl(vh, q) >= S{};
+      const S a = msel(on, sl(va, q), sbc<S>(static_cast<float>(flank)));
+      const S b = msel(on, sl(vbr, q), sbc<S>(static_cast<float>(flank)));
+      const ISlice<N> off = lane_offsets<N>(q), ia = to_int(a) * N + off, ib = to_int(b) * N + off;
+      const S sb = gather(prefix_f, ia) - gather(prefix_f, ia - flank * N) +
+                   gather(prefix_f, ib + (flank + 1) * N) - gather(prefix_f, ib + N);
+      sl(vb, q) = sb * inv_2flank + sl(ref, q);
+      ulo_f = std::min(ulo_f, hmin(msel(on, a, sbc<S>(kNoRow))));
+      uhi_f = std::max(uhi_f, hmax(msel(on, b, sbc<S>(-kNoRow))));
+      ilo_f = std::max(ilo_f, hmax(msel(on, a, sbc<S>(-kNoRow))));
+      ihi_f = std::min(ihi_f, hmin(msel(on, b, sbc<S>(kNoRow))));
     }
-    if (uhi < ulo) break;
+    if (uhi_f < ulo_f) break;  // no lane has a window
+    const int ulo = static_cast<int>(ulo_f), uhi = static_cast<int>(uhi_f);
     ensure_filtered(ulo, uhi);
-    ilo = std::max(ilo, ulo);
-    ihi = std::min(ihi, uhi);
+    int ilo = std::max(static_cast<int>(ilo_f) + 1, ulo);
+    int ihi = std::min(static_cast<int>(ihi_f) - 1, uhi);
     if (ihi < ilo) {  // no common interior: all rows weighted
       ilo = uhi + 1;
       ihi = uhi;
     }
 
-    const V vb = from_lanes<V>(bv);
     V s0{}, s1{}, s2{};
     for (int q = 0; q < Q; ++q) {
       const S cq = sl(c, q), hq = sl(vh, q) + 0.5f, bq = sl(vb, q);
@@ -602,19 +717,17 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
       sl(s2, q) = a2;
     }
 
-    // Width from the truncation table (per lane), everything else vectorised.
-    float R[N], tt[N];
+    // Width from the truncation table.
+    V vt;
     for (int q = 0; q < Q; ++q) {
       const S inv_s = sbc<S>(1.0f) / smax(sl(s0, q), sbc<S>(1e-30f));
       const S dc = sl(s1, q) * inv_s;
       const S h = sl(vh, q);
       sl(s1, q) = dc;  // reused: the centroid offset
       const S m2 = smax(sl(s2, q) * inv_s - dc * dc, sbc<S>(1e-30f));
-      sl(s2, q) = h * h / m2;  // reused: (h / rms)²
+      const S t = tables.t_from_s_lanes(ssqrt(h * h / m2));  // sqrt((h / rms)²)
+      sl(vt, q) = msel(h > S{}, t, sbc<S>(1.0f));
     }
-    to_lanes(s2, R);
-    for (int l = 0; l < N; ++l) tt[l] = H[l] > 0.0f ? tables.t_from_s(std::sqrt(R[l])) : 1.0f;
-    const V vt = from_lanes<V>(tt);
     const bool frozen = it >= kWidthIterations;
     int fit_bits = 0, width_bits = 0, any_active = 0;
     for (int q = 0; q < Q; ++q) {
@@ -625,7 +738,7 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
       const S step = smin(smax(sl(s1, q) * inv_den, -h), h);
       const S west = h / sl(vt, q);
       // The window follows the estimate damped to a factor 3 per iteration; the width settles
-      // (< 5 % change) or is frozen after kWidthIterations updates.
+      // (< kWidthRelTol change) or is frozen after kWidthIterations updates.
       S wn = smin(smax(west, w * (1.0f / 3.0f)), w * 3.0f);
       M settled = sabs(wn - w) < w * kWidthRelTol;
       if (frozen) {
@@ -657,47 +770,30 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
   // Lanes still active did not converge within max_window_iterations: left at kFit.
   int conv_bits = 0;
   for (int q = 0; q < Q; ++q) conv_bits |= mbits(conv[q]) << (kVecLanes * q);
-  LaneState state[N];
-  for (int l = 0; l < N; ++l) state[l] = (conv_bits >> l) & 1 ? kConverged : kRejected;
-  float lcf[N], lhf[N], lbf[N], lsf[N], lwf[N], llof[N], lhif[N], cf[N];
-  to_lanes(lc, lcf);
-  to_lanes(lh, lhf);
-  to_lanes(lb, lbf);
-  to_lanes(ls, lsf);
-  to_lanes(lw, lwf);
-  to_lanes(llo, llof);
-  to_lanes(lhi, lhif);
-  to_lanes(c, cf);
-  int llo_i[N], lhi_i[N];
-  for (int l = 0; l < N; ++l) {
-    llo_i[l] = static_cast<int>(llof[l]);
-    lhi_i[l] = static_cast<int>(lhif[l]);
-  }
 
   // Noise propagation through window and prefilter for the converged lanes:
   //   a_j = Σ_k G_{k-j} m_k (k - c_w) / (S (1 - κ)),  var = Σ_j a_j² σ_j².
-  int ulo = J, uhi = -1;
-  float hv[N], inv[N];
-  for (int l = 0; l < N; ++l) {
-    hv[l] = -1.0f;
-    inv[l] = 0.0f;
-    if (state[l] != kConverged) continue;
-    hv[l] = lhf[l];
-    inv[l] = inv_den / lsf[l];
-    ulo = std::min(ulo, llo_i[l]);
-    uhi = std::max(uhi, lhi_i[l]);
+  // Lanes that did not converge get an empty window (h = -1) and weight 0.
+  V vh, vinv;
+  float ulo_f = kNoRow, uhi_f = -kNoRow;
+  for (int q = 0; q < Q; ++q) {
+    sl(vh, q) = msel(conv[q], sl(lh, q), sbc<S>(-1.0f));
+    sl(vinv, q) = msel(conv[q], sbc<S>(inv_den) / sl(ls, q), S{});
+    ulo_f = std::min(ulo_f, hmin(msel(conv[q], sl(llo, q), sbc<S>(kNoRow))));
+    uhi_f = std::max(uhi_f, hmax(msel(conv[q], sl(lhi, q), sbc<S>(-kNoRow))));
   }
-  if (uhi < ulo) return;
-  const V vh = from_lanes<V>(hv), vinv = from_lanes<V>(inv), vc = lc, vb = lb;
+  if (uhi_f < ulo_f) return;
+  const int ulo = static_cast<int>(ulo_f), uhi = static_cast<int>(uhi_f);
+  const V vc = lc, vb = lb;
   V rmax{};  // largest raw value inside each window (saturation)
   V sm2{};   // Σ m_k² (noise of the flux)
   V a2{}, a2s{};
+  // a_j below reads wy on [ulo - 2rp, uhi + 2rp]; zero outside the windows (inside the padded
+  // buffer because ulo >= margin >= rp and uhi < J - margin).
+  std::memset(static_cast<void*>(wy + ulo - 2 * rp), 0, sizeof(V) * 2 * rp);
+  std::memset(static_cast<void*>(wy + uhi + 1), 0, sizeof(V) * 2 * rp);
   for (int q = 0; q < kSlices<N>; ++q) {
     const S hq = sl(vh, q) + 0.5f, iq = sl(vinv, q), cq = sl(vc, q), bq = sl(vb, q);
-    // a_j below reads wy on [ulo - 2rp, uhi + 2rp]; zero outside the windows (inside the
-    // padded buffer because ulo >= margin >= rp and uhi < J - margin).
-    for (int j = ulo - 2 * rp; j < ulo; ++j) sl(wy[j], q) = S{};
-    for (int j = uhi + 1; j <= uhi + 2 * rp; ++j) sl(wy[j], q) = S{};
     S rm{}, m2s{};
     S y = sbc<S>(static_cast<float>(ulo)) - cq;
     for (int j = ulo; j <= uhi; ++j, y += sbc<S>(1.0f)) {
@@ -722,47 +818,75 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
     sl(a2, q) = aa2;
     sl(a2s, q) = aa2s;
   }
-  float ra2[N], ra2s[N], rm2[N], rmx[N];
-  to_lanes(a2, ra2);
-  to_lanes(a2s, ra2s);
-  to_lanes(sm2, rm2);
-  to_lanes(rmax, rmx);
-
-  const double wmin = ctx.options.min_width_px, wmax = ctx.options.max_width_px;
-  for (int l = 0; l < N; ++l) {
-    if (state[l] != kConverged) continue;
-    ColumnEstimate& e = out[l];
+  // The reported quantities, vectorised; then one pass per lane that stores them.
+  const float* dprefix_f = reinterpret_cast<const float*>(dprefix);
+  V vwidth, vfrac, vflank, vamp, vinva2, vinvs2;
+  const float wmin_f = static_cast<float>(ctx.options.min_width_px);
+  const float wmax_f = static_cast<float>(ctx.options.max_width_px);
+  for (int q = 0; q < Q; ++q) {
+    const S wl = sl(lw, q), hl = sl(lh, q);
     // The width estimated in the last window: the truncation table makes it exact for a
     // Gaussian even where the (frozen) window is not exactly k_w widths.
-    const float wl = lwf[l], hl = lhf[l];
-    e.v = static_cast<double>(base) + static_cast<double>(cf[l]);
-    e.w_eff = wl;
-    const float w2 = wl * wl - ctx.added_var;
-    e.width_px = w2 > 0.0f ? std::sqrt(w2) : 0.0f;
-    e.half_window = hl;
-    e.lo = base + llo_i[l];
-    e.hi = base + lhi_i[l];
-    e.background_dn = lbf[l];
-    e.flux_dn = lsf[l];
-    e.flux_fraction = tables.erf(hl / (wl * static_cast<float>(M_SQRT2)));
-    e.sum_m2 = rm2[l];
-    e.sum_a2 = ra2[l];
-    e.sum_a2s = ra2s[l];
-    e.saturated = rmx[l] >= sat;
+    const S w2 = wl * wl - ctx.added_var;
+    sl(vwidth, q) = msel(w2 > S{}, ssqrt(smax(w2, S{})), S{});
+    // Lanes that did not converge may hold any width: keep their lookups inside the table.
+    sl(vfrac, q) = tables.erf_lanes(msel(conv[q], hl / (wl * static_cast<float>(M_SQRT2)), S{}));
     // Σ |Δ| over the pairs inside each flank: rows lo-flank..lo-1 and hi+1..hi+flank.
-    const int a = llo_i[l], b = lhi_i[l];
-    const float sd = lane(dprefix[a - 1], l) - lane(dprefix[a - flank], l) +
-                     lane(dprefix[b + flank], l) - lane(dprefix[b + 1], l);
-    e.flank_valid = true;
-    e.flank_abs_diff = sd / static_cast<float>(2 * (flank - 1));
-    e.rejection = (e.width_px < wmin || e.width_px > wmax) ? StripeRejection::kWidth
-                                                           : StripeRejection::kNone;
+    const S lo = msel(conv[q], sl(llo, q), sbc<S>(static_cast<float>(flank)));
+    const S hi = msel(conv[q], sl(lhi, q), sbc<S>(static_cast<float>(flank)));
+    const ISlice<N> off = lane_offsets<N>(q), ia = to_int(lo) * N + off, ib = to_int(hi) * N + off;
+    const S sd = gather(dprefix_f, ia - N) - gather(dprefix_f, ia - flank * N) +
+                 gather(dprefix_f, ib + flank * N) - gather(dprefix_f, ib + N);
+    sl(vflank, q) = sd / static_cast<float>(2 * (flank - 1));
+    const S w = smin(smax(sl(vwidth, q), sbc<S>(wmin_f)), sbc<S>(wmax_f));
+    const S amp = sl(ls, q) * static_cast<float>(1.0 / std::sqrt(2.0 * M_PI)) /
+                  (sl(vfrac, q) * w);
+    sl(vamp, q) = amp;
+    sl(vinva2, q) = sbc<S>(1.0f) / (amp * amp);
+    sl(vinvs2, q) = sbc<S>(1.0f) / (sl(ls, q) * sl(ls, q));
+  }
+  // One vector store per quantity (all lanes: the fields of a lane that did not converge are
+  // never read, its rejection says so), then the per-lane flags.
+  auto put = [&](std::vector<float>& a, const V& x) {
+    std::memcpy(a.data() + u0, &x, sizeof(V));
+  };
+  put(out.w_eff, lw);
+  put(out.width_px, vwidth);
+  put(out.half_window, lh);
+  put(out.background_dn, lb);
+  put(out.flux_dn, ls);
+  put(out.flux_fraction, vfrac);
+  put(out.amplitude_dn, vamp);
+  put(out.inv_amplitude2, vinva2);
+  put(out.inv_flux2, vinvs2);
+  put(out.sum_m2, sm2);
+  put(out.sum_a2, a2);
+  put(out.sum_a2s, a2s);
+  put(out.flank_abs_diff, vflank);
+  for (int q = 0; q < Q; ++q) {
+    const int u = u0 + q * (N == 1 ? 1 : kVecLanes);
+    store_rows(sl(c, q), base, out.v.data() + u);
+    store_rows(sl(llo, q), base, out.lo.data() + u);
+    store_rows(sl(lhi, q), base, out.hi.data() + u);
+  }
+  int sat_bits = 0, width_bits = 0;
+  for (int q = 0; q < Q; ++q) {
+    sat_bits |= mbits(sl(rmax, q) >= sbc<S>(sat)) << (kVecLanes * q);
+    width_bits |= mbits(mor(sl(vwidth, q) < sbc<S>(wmin_f), sl(vwidth, q) > sbc<S>(wmax_f)))
+                  << (kVecLanes * q);
+  }
+  for (int l = 0; l < N; ++l) {
+    if (!((conv_bits >> l) & 1)) continue;
+    const int u = u0 + l;
+    out.saturated[u] = static_cast<std::uint8_t>((sat_bits >> l) & 1);
+    out.flank_valid[u] = 1;
+    out.rejection[u] = (width_bits >> l) & 1 ? StripeRejection::kWidth : StripeRejection::kNone;
   }
 }
 
 template <typename T>
 void run_all(const PlaneView& im, const std::vector<std::uint16_t>& peaks, const Context& ctx,
-             std::vector<ColumnEstimate>* out) {
+             ColumnEstimates* out) {
   out->resize(im.cols);  // every column is (re)initialised by run_block
   Workspace<typename Lanes<kLanes>::V> ws16;
   Workspace<float> ws1;
@@ -799,17 +923,17 @@ void run_all(const PlaneView& im, const std::vector<std::uint16_t>& peaks, const
     const int base = pmin - span;
     int start[kLanes];
     for (int l = 0; l < kLanes; ++l) start[l] = static_cast<int>(p[l]) - base;
-    ColumnEstimate* e = out->data() + u0;
     run_block<T, kLanes>(im, u0, base, pmax - pmin + 2 * span + 1, start, skip, we_init, ctx,
-                         ws16, e);
+                         ws16, *out);
     // The next block starts from this block's mean width and spans its largest window.
     float hmax = 0.0f, wsum = 0.0f;
     int n = 0;
     for (int l = 0; l < kLanes; ++l) {
-      if (e[l].needs_span) redo.push_back(u0 + l);
-      if (e[l].rejection == StripeRejection::kNone) {
-        hmax = std::max(hmax, e[l].half_window);
-        wsum += e[l].w_eff;
+      const int u = u0 + l;
+      if (out->needs_span[u]) redo.push_back(u);
+      if (out->rejection[u] == StripeRejection::kNone) {
+        hmax = std::max(hmax, out->half_window[u]);
+        wsum += out->w_eff[u];
         ++n;
       }
     }
@@ -824,20 +948,59 @@ void run_all(const PlaneView& im, const std::vector<std::uint16_t>& peaks, const
     for (int sp : {span, span_max}) {
       const int start = sp;
       run_block<T, 1>(im, u, static_cast<int>(peaks[u]) - sp, 2 * sp + 1, &start, &skip,
-                      we_default, ctx, ws1, out->data() + u);
-      if (!(*out)[u].needs_span) break;
+                      we_default, ctx, ws1, *out);
+      if (!out->needs_span[u]) break;
     }
-    if ((*out)[u].needs_span) {
-      (*out)[u].needs_span = false;
-      (*out)[u].rejection = StripeRejection::kFit;
+    if (out->needs_span[u]) {
+      out->needs_span[u] = 0;
+      out->rejection[u] = StripeRejection::kFit;
     }
+  }
+}
+
+// The SNR gate of columns u0..u0+N-1 (stripe_internal.h).
+template <int N>
+void gate_block(const ColumnEstimates& est, int u0, const GateConstants& k, ColumnGate* out) {
+  using S = Slice<N>;
+  constexpr int step = N == 1 ? 1 : kVecLanes;
+  const S rv = sbc<S>(k.read_var), gain = sbc<S>(k.gain), zero{}, one = sbc<S>(1.0f);
+  const S min_snr = sbc<S>(k.min_snr), min_snr2 = sbc<S>(k.min_snr * k.min_snr);
+  for (int q = 0; q < kSlices<N>; ++q) {
+    const int u = u0 + q * step;
+    auto load = [u](const std::vector<float>& a) {
+      S x;
+      std::memcpy(&x, a.data() + u, sizeof(S));
+      return x;
+    };
+    const S amp = load(est.amplitude_dn), flux = load(est.flux_dn);
+    const S var_amp = rv + gain * smax(amp, zero);
+    const S var_flux = rv * load(est.sum_m2) + gain * smax(flux, zero);
+    const auto pass = mand(amp > zero, mand(amp * amp >= min_snr2 * var_amp,
+                                            flux * flux >= min_snr2 * var_flux));
+    const S sigma = ssqrt(smax(rv * load(est.sum_a2) + gain * load(est.sum_a2s), zero));
+    const S inv = smax(var_amp * load(est.inv_amplitude2), var_flux * load(est.inv_flux2));
+    const S quality = smin(smax(one - min_snr * ssqrt(inv), zero), one);
+    std::memcpy(out->sigma_px.data() + u, &sigma, sizeof(S));
+    std::memcpy(out->quality.data() + u, &quality, sizeof(S));
+    const int bits = mbits(pass);
+    for (int i = 0; i < step; ++i) out->pass[u + i] = static_cast<std::uint8_t>((bits >> i) & 1);
   }
 }
 
 }  // namespace
 
+void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out) {
+  const int n = est.size();
+  out->pass.resize(n);
+  out->sigma_px.resize(n);
+  out->quality.resize(n);
+  int u = 0;
+  for (; u + kLanes <= n; u += kLanes) gate_block<kLanes>(est, u, k, out);
+  for (; u < n; ++u) gate_block<1>(est, u, k, out);
+}
+
 void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
-                     const Context& ctx, std::vector<ColumnEstimate>* out) {
+                     const Context& ctx, ColumnEstimates* out) {
   switch (image.depth) {
     case CV_8U: run_all<std::uint8_t>(image, peaks, ctx, out); break;
     case CV_16U: run_all<std::uint16_t>(image, peaks, ctx, out); break;

@@ -140,7 +140,7 @@ TEST(StripePeakSearch, MatchesReference) {
           if (type == CV_16UC1) img.at<std::uint16_t>(r, c) = static_cast<std::uint16_t>(x * 200);
           if (type == CV_32FC1) img.at<float>(r, c) = static_cast<float>(x);
         }
-      stripe_detail::PlaneView v{img.data, img.step[0], img.rows, img.cols, img.depth()};
+      stripe_detail::PlaneView v = stripe_detail::plane_view(img);
       std::vector<std::uint16_t> ref;
       stripe_detail::find_peak_rows_reference(v, &ref);
       for (auto isa : {stripe_detail::Isa::kBase, stripe_detail::Isa::kAvx2}) {
@@ -170,25 +170,29 @@ TEST(StripeKernels, IsaVariantsAgreeExactly) {
     spec.max_dn = depth == CV_8U ? 255 : 65535;
     spec.read_noise_dn = depth == CV_8U ? 3 : 60;
     const cv::Mat img = test::render_stripe(spec, rng);
-    const stripe_detail::PlaneView v{img.data, img.step[0], img.rows, img.cols, img.depth()};
+    const stripe_detail::PlaneView v = stripe_detail::plane_view(img);
     const stripe_detail::Context ctx = stripe_detail::make_context(StripeOptions{}, spec.max_dn);
     std::vector<std::uint16_t> pa, pb;
     stripe_detail::find_peak_rows(v, &pa, stripe_detail::Isa::kBase);
     stripe_detail::find_peak_rows(v, &pb, stripe_detail::Isa::kAvx2);
     ASSERT_EQ(pa, pb);
-    std::vector<stripe_detail::ColumnEstimate> ea, eb;
+    stripe_detail::ColumnEstimates ea, eb;
     stripe_detail::window_centroid(v, pa, ctx, &ea, stripe_detail::Isa::kBase);
     stripe_detail::window_centroid(v, pb, ctx, &eb, stripe_detail::Isa::kAvx2);
     ASSERT_EQ(ea.size(), eb.size());
     int found = 0;
-    for (std::size_t u = 0; u < ea.size(); ++u) {
-      ASSERT_EQ(ea[u].rejection, eb[u].rejection) << "u = " << u;
-      if (ea[u].rejection != StripeRejection::kNone) continue;
+    for (int u = 0; u < ea.size(); ++u) {
+      ASSERT_EQ(ea.rejection[u], eb.rejection[u]) << "u = " << u;
+      if (ea.rejection[u] != StripeRejection::kNone) continue;
       ++found;
-      EXPECT_EQ(ea[u].v, eb[u].v) << "u = " << u;
-      EXPECT_EQ(ea[u].width_px, eb[u].width_px) << "u = " << u;
-      EXPECT_EQ(ea[u].sum_a2, eb[u].sum_a2) << "u = " << u;
-      EXPECT_EQ(ea[u].flank_abs_diff, eb[u].flank_abs_diff) << "u = " << u;
+      const stripe_detail::ColumnEstimate a = ea.at(u), b = eb.at(u);
+      EXPECT_EQ(a.v, b.v) << "u = " << u;
+      EXPECT_EQ(a.width_px, b.width_px) << "u = " << u;
+      EXPECT_EQ(a.sum_a2, b.sum_a2) << "u = " << u;
+      EXPECT_EQ(a.flank_abs_diff, b.flank_abs_diff) << "u = " << u;
+      EXPECT_EQ(a.amplitude_dn, b.amplitude_dn) << "u = " << u;
+      EXPECT_EQ(a.lo, b.lo) << "u = " << u;
+      EXPECT_EQ(a.hi, b.hi) << "u = " << u;
     }
     EXPECT_GT(found, 300);
   }
