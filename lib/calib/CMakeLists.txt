@@ -1,7 +1,8 @@
 # lib/calib: calibration targets (certificates), target detection (OpenCV) and the camera
 # calibration with covariance (OpenCV initial estimate, Ceres refinement).
 find_package(Ceres 2 REQUIRED CONFIG)
-add_library(tracemet_calib target.cpp detect.cpp pose.cpp reprojection_cost.cpp intrinsics.cpp)
+add_library(tracemet_calib target.cpp detect.cpp pose.cpp reprojection_cost.cpp
+  camera_refinement.cpp intrinsics.cpp telecentric.cpp)
 target_link_libraries(tracemet_calib
   PUBLIC tracemet_camera tracemet_geometry tracemet_core Eigen3::Eigen opencv_core
   PRIVATE Ceres::ceres opencv_imgproc opencv_imgcodecs opencv_calib3d opencv_features2d)

@@ -1,18 +1,14 @@
 #include "calib/intrinsics.h"
 
-#include <ceres/ceres.h>
-
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cfloat>
 #include <chrono>
 #include <cmath>
-#include <ctime>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
-#include <sstream>
 
-#include "calib/reprojection_cost.h"
+#include "calib/camera_refinement.h"
 #include "core/error.h"
 #include "core/sha256.h"
 
@@ -25,69 +21,7 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr int kFx = 0, kFy = 1, kCx = 2, kCy = 3, kK1 = 4, kK2 = 5, kP1 = 6, kP2 = 7, kK3 = 8,
               kTauX = 9, kTauY = 10;
 
-std::string format_number(double x, int precision = 6) {
-  std::ostringstream os;
-  os.precision(precision);
-  os << x;
-  return os.str();
-}
-
-std::string utc_now_iso8601() {
-  const std::time_t now = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  char buffer[32];
-  std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buffer;
-}
-
-// x = x0 + D·S·δ: a linear manifold that holds the `constant` indices fixed and scales the
-// others by `scale` (one entry per ambient index). The scale makes the tangent-space Jacobian
-// columns O(1), so that ceres::Covariance's rank test (λ_min/λ_max against
-// min_reciprocal_condition_number) sees correlations, not units (fx in px next to k3 and
-// angles in rad spans ~10 orders of magnitude in JᵀJ). Covariance is lifted back to the
-// ambient parameters by Ceres through PlusJacobian, so results are in the original units.
-class ScaledSubsetManifold final : public ceres::Manifold {
- public:
-  ScaledSubsetManifold(const std::vector<double>& scale, const std::vector<bool>& constant)
-      : ambient_(static_cast<int>(scale.size())) {
-    for (int i = 0; i < ambient_; ++i) {
-      if (!constant[i]) {
-        free_.push_back(i);
-        scale_.push_back(scale[i]);
-      }
-    }
-  }
-  int AmbientSize() const override { return ambient_; }
-  int TangentSize() const override { return static_cast<int>(free_.size()); }
-  bool Plus(const double* x, const double* delta, double* x_plus_delta) const override {
-    std::copy(x, x + ambient_, x_plus_delta);
-    for (std::size_t k = 0; k < free_.size(); ++k) x_plus_delta[free_[k]] += scale_[k] * delta[k];
-    return true;
-  }
-  bool PlusJacobian(const double*, double* jacobian) const override {
-    const int t = TangentSize();
-    std::fill(jacobian, jacobian + ambient_ * t, 0.0);
-    for (int k = 0; k < t; ++k) jacobian[free_[k] * t + k] = scale_[k];
-    return true;
-  }
-  bool Minus(const double* y, const double* x, double* y_minus_x) const override {
-    for (std::size_t k = 0; k < free_.size(); ++k)
-      y_minus_x[k] = (y[free_[k]] - x[free_[k]]) / scale_[k];
-    return true;
-  }
-  bool MinusJacobian(const double*, double* jacobian) const override {
-    const int t = TangentSize();
-    std::fill(jacobian, jacobian + ambient_ * t, 0.0);
-    for (int k = 0; k < t; ++k) jacobian[k * ambient_ + free_[k]] = 1.0 / scale_[k];
-    return true;
-  }
-
- private:
-  int ambient_;
-  std::vector<int> free_;
-  std::vector<double> scale_;
-};
+using calib_detail::format_number;
 
 struct UsedView {
   const TargetDetection* detection;
@@ -132,9 +66,9 @@ Json matrix_json(const Eigen::MatrixXd& m) {
 }  // namespace
 
 void CentralCalibrationOptions::validate(const std::string& where) const {
-  require(
-      model == CameraModel::kPinhole || model == CameraModel::kScheimpflug, where,
-      "model must be pinhole or scheimpflug for the central calibration, got " + to_string(model));
+  require(model == CameraModel::kPinhole || model == CameraModel::kScheimpflug, where,
+          "model must be pinhole or scheimpflug for the central calibration, got " +
+              to_string(model) + " (calibrate telecentric cameras with calibrate_telecentric)");
   require(std::isfinite(initial_tau_x) && std::abs(initial_tau_x) < kPi / 4, where,
           "initial_tau_x must satisfy |tau| < pi/4 rad, got " + format_number(initial_tau_x));
   require(std::isfinite(initial_tau_y) && std::abs(initial_tau_y) < kPi / 4, where,
@@ -155,7 +89,7 @@ void CentralCalibrationOptions::validate(const std::string& where) const {
             std::string(name) + " must be in (0, 1), got " + format_number(value));
 }
 
-Eigen::VectorXd CentralCalibrationResult::camera_sigma() const {
+Eigen::VectorXd CameraCalibrationResult::camera_sigma() const {
   return camera_covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
 }
 
@@ -169,53 +103,15 @@ CentralCalibrationResult calibrate_central(const Target& target,
   CentralCalibrationResult result;
   result.target = target;
   result.options = options;
-  result.date_utc = utc_now_iso8601();
+  result.date_utc = calib_detail::utc_now_iso8601();
 
   // ---- Views: skip those without the target, check sizes and point counts.
   std::vector<UsedView> views;
-  std::vector<std::string> missing;
-  for (const TargetDetection& d : detections) {
-    if (!d.found) {
-      missing.push_back(d.image_name);
-      result.summary.warnings.push_back("skipped " + d.image_name + ": " +
-                                        (d.message.empty() ? "target not found" : d.message));
-      continue;
-    }
-    if (static_cast<int>(d.image_points_px.size()) != target.num_points())
-      throw InputError(d.image_name + ": detection has " +
-                       std::to_string(d.image_points_px.size()) + " points, target '" + target.id +
-                       "' has " + std::to_string(target.num_points()));
-    if (!(std::isfinite(d.sigma_px) && d.sigma_px > 0))
-      throw InputError(d.image_name + ": detection sigma_px must be finite and > 0, got " +
-                       format_number(d.sigma_px));
-    for (const auto& uv : d.image_points_px)
-      if (!uv.allFinite()) throw InputError(d.image_name + ": non-finite image point");
-    if (!views.empty()) {
-      const TargetDetection& first = *views.front().detection;
-      if (d.image_width != first.image_width || d.image_height != first.image_height)
-        throw InputError("images of different sizes: " + first.image_name + " is " +
-                         std::to_string(first.image_width) + "x" +
-                         std::to_string(first.image_height) + " px, " + d.image_name + " is " +
-                         std::to_string(d.image_width) + "x" + std::to_string(d.image_height) +
-                         " px (one calibration needs one sensor format)");
-    }
-    views.push_back({&d, Vector6d::Zero()});
-  }
-  if (static_cast<int>(views.size()) < options.min_views) {
-    std::string message = "too few calibration views: the target was found in " +
-                          std::to_string(views.size()) + " of " +
-                          std::to_string(detections.size()) + " images, need at least " +
-                          std::to_string(options.min_views) + " (min_views)";
-    if (!missing.empty()) {
-      message += "; not found in:";
-      for (const auto& m : missing) message += " " + m;
-    }
-    throw InputError(message);
-  }
+  for (const TargetDetection* d :
+       calib_detail::usable_views(target, detections, options.min_views, &result.summary.warnings))
+    views.push_back({d, Vector6d::Zero()});
   const int width = views.front().detection->image_width;
   const int height = views.front().detection->image_height;
-  if (width <= 0 || height <= 0)
-    throw InputError(views.front().detection->image_name + ": image size must be positive");
 
   // ---- 1. OpenCV initial estimate (pinhole).
   const std::vector<Eigen::Vector3d> object = object_points(target);
@@ -238,7 +134,7 @@ CentralCalibrationResult calibrate_central(const Target& target,
   cv::Mat k_cv, dist_cv;
   std::vector<cv::Mat> rvecs, tvecs;
   try {
-    result.summary.opencv_rms_px = cv::calibrateCamera(
+    result.summary.initial_rms_px = cv::calibrateCamera(
         cv_object, cv_image, cv::Size(width, height), k_cv, dist_cv, rvecs, tvecs, flags,
         cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, DBL_EPSILON));
   } catch (const cv::Exception& e) {
@@ -285,171 +181,41 @@ CentralCalibrationResult calibrate_central(const Target& target,
         "initial calibration (cv::calibrateCamera) gave an invalid camera "
         "(non-finite or non-positive focal length)");
 
-  // ---- 3. Ceres refinement.
-  ceres::Problem::Options problem_options;
-  ceres::Problem problem(problem_options);
-  const std::vector<bool> constant = constant_params(options);
-
-  // Natural scales of the parameters: 1 / RMS Jacobian column at the initial solution.
-  Eigen::VectorXd cam_col2 = Eigen::VectorXd::Zero(n);
-  std::vector<Vector6d> pose_col2(views.size(), Vector6d::Zero());
-  for (std::size_t v = 0; v < views.size(); ++v) {
-    const TargetDetection& d = *views[v].detection;
-    for (std::size_t k = 0; k < object.size(); ++k) {
-      ReprojectionCost cost(options.model, width, height, object[k], d.image_points_px[k],
-                            d.sigma_px);
-      double residual[2];
-      Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor> j_cam(2, n);
-      Eigen::Matrix<double, 2, 6, Eigen::RowMajor> j_pose;
-      const double* params[2] = {cam.data(), views[v].pose.data()};
-      double* jac[2] = {j_cam.data(), j_pose.data()};
-      if (!cost.Evaluate(params, residual, jac))
-        throw NumericalError(d.image_name + ": target point " + std::to_string(k) +
-                             " does not project with the initial calibration (behind the "
-                             "camera or outside the distortion model's valid region)");
-      cam_col2 += j_cam.colwise().squaredNorm().transpose();
-      pose_col2[v] += j_pose.colwise().squaredNorm().transpose();
-    }
+  // ---- 3. Ceres refinement and 4. covariance (calib/camera_refinement.h).
+  calib_detail::RefinementSetup setup;
+  setup.model = options.model;
+  setup.width = width;
+  setup.height = height;
+  setup.initial_camera = cam;
+  setup.camera_constant = constant_params(options);
+  setup.max_iterations = options.max_iterations;
+  setup.function_tolerance = options.function_tolerance;
+  setup.gradient_tolerance = options.gradient_tolerance;
+  setup.parameter_tolerance = options.parameter_tolerance;
+  setup.rank_deficiency_hint =
+      "e.g. the Scheimpflug tilt without lens distortion: set fix_tilt, or add views at other "
+      "distances and angles";
+  std::vector<const TargetDetection*> used;
+  std::vector<Vector6d> initial_poses;
+  for (const UsedView& v : views) {
+    used.push_back(v.detection);
+    initial_poses.push_back(v.pose);
   }
-  const auto scale_of = [](double col2) { return col2 > 0 ? 1.0 / std::sqrt(col2) : 1.0; };
-  std::vector<double> cam_scale(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) cam_scale[i] = scale_of(cam_col2[i]);
-
-  // All parameter blocks in one array, camera first, then the views in order: Ceres'
-  // covariance orders blocks by address, so this keeps its arithmetic (and the output bits)
-  // independent of where the heap happened to put separately allocated blocks.
-  std::vector<double> storage(static_cast<std::size_t>(n) + 6 * views.size());
-  double* const cam_block = storage.data();
-  const auto pose_block = [&](std::size_t v) { return storage.data() + n + 6 * v; };
-  Eigen::Map<Eigen::VectorXd>(cam_block, n) = cam;
-  for (std::size_t v = 0; v < views.size(); ++v)
-    Eigen::Map<Vector6d>(pose_block(v)) = views[v].pose;
-
-  for (std::size_t v = 0; v < views.size(); ++v) {
-    const TargetDetection& d = *views[v].detection;
-    for (std::size_t k = 0; k < object.size(); ++k)
-      problem.AddResidualBlock(new ReprojectionCost(options.model, width, height, object[k],
-                                                    d.image_points_px[k], d.sigma_px),
-                               nullptr, cam_block, pose_block(v));
-    std::vector<double> pose_scale(6);
-    for (int i = 0; i < 6; ++i) pose_scale[i] = scale_of(pose_col2[v][i]);
-    problem.SetManifold(pose_block(v),
-                        new ScaledSubsetManifold(pose_scale, std::vector<bool>(6, false)));
-  }
-  problem.SetManifold(cam_block, new ScaledSubsetManifold(cam_scale, constant));
-
-  ceres::Solver::Options solver_options;
-  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-  solver_options.max_num_iterations = options.max_iterations;
-  solver_options.function_tolerance = options.function_tolerance;
-  solver_options.gradient_tolerance = options.gradient_tolerance;
-  solver_options.parameter_tolerance = options.parameter_tolerance;
-  solver_options.num_threads = 1;  // deterministic
-  solver_options.logging_type = ceres::SILENT;
-  solver_options.minimizer_progress_to_stdout = false;
-  ceres::Solver::Summary solver_summary;
-  ceres::Solve(solver_options, &problem, &solver_summary);
-  result.summary.termination =
-      std::string(ceres::TerminationTypeToString(solver_summary.termination_type)) + ": " +
-      solver_summary.message;
-  result.summary.iterations = static_cast<int>(solver_summary.iterations.size());
-  result.summary.initial_cost = solver_summary.initial_cost;
-  result.summary.final_cost = solver_summary.final_cost;
-  if (solver_summary.termination_type == ceres::NO_CONVERGENCE)
-    throw NumericalError("camera calibration did not converge in " +
-                         std::to_string(options.max_iterations) +
-                         " iterations (raise max_iterations): " + solver_summary.message);
-  if (solver_summary.termination_type != ceres::CONVERGENCE)
-    throw NumericalError("camera calibration failed (" + result.summary.termination + ")");
-
-  cam = Eigen::Map<const Eigen::VectorXd>(cam_block, n);
-  for (std::size_t v = 0; v < views.size(); ++v)
-    views[v].pose = Eigen::Map<const Vector6d>(pose_block(v));
-
-  // ---- Residual statistics.
-  const int num_free_cam = static_cast<int>(std::count(constant.begin(), constant.end(), false));
-  result.num_points = static_cast<int>(views.size() * object.size());
-  result.num_residuals = 2 * result.num_points;
-  result.num_free_params = num_free_cam + 6 * static_cast<int>(views.size());
-  const int dof = result.num_residuals - result.num_free_params;
-  if (dof <= 0)
-    throw NumericalError(
-        "camera calibration has no redundancy: " + std::to_string(result.num_residuals) +
-        " residuals for " + std::to_string(result.num_free_params) + " parameters; add views");
-  result.camera.model = options.model;
-  result.camera.width = width;
-  result.camera.height = height;
-  result.camera.params = cam;
-  try {
-    result.camera.validate("calibrated camera");
-  } catch (const InputError& e) {
-    throw NumericalError(std::string("camera calibration converged to an invalid camera: ") +
-                         e.what());
-  }
-  double sum_sq_px = 0;
-  for (std::size_t v = 0; v < views.size(); ++v) {
-    const TargetDetection& d = *views[v].detection;
-    double view_sq = 0;
-    for (std::size_t k = 0; k < object.size(); ++k) {
-      const auto uv = project(result.camera, transform_point(views[v].pose, object[k]));
-      if (!uv)
-        throw NumericalError(d.image_name +
-                             ": a target point does not project with "
-                             "the calibrated camera");
-      view_sq += (*uv - d.image_points_px[k]).squaredNorm();
-    }
-    sum_sq_px += view_sq;
-    CalibratedView cv_view;
-    cv_view.image_name = d.image_name;
-    cv_view.image_sha256 = d.image_sha256;
-    cv_view.cam_from_target = AngleAxisPose::from_vector(views[v].pose);
-    cv_view.num_points = static_cast<int>(object.size());
-    cv_view.rms_px = std::sqrt(view_sq / static_cast<double>(object.size()));
-    result.views.push_back(std::move(cv_view));
-  }
-  result.rms_px = std::sqrt(sum_sq_px / result.num_points);
-  result.sigma_px = std::sqrt(sum_sq_px / dof);
-  result.variance_factor = 2 * solver_summary.final_cost / dof;
+  calib_detail::refine_camera_and_poses(setup, object, used, initial_poses, &result);
   // LM decreases the cost monotonically from the OpenCV solution, so only the float
   // conversion of OpenCV's inputs can make it "worse"; anything more is worth a warning.
   if (options.model == CameraModel::kPinhole &&
-      result.rms_px > result.summary.opencv_rms_px * (1 + 1e-6) + 1e-9)
+      result.rms_px > result.summary.initial_rms_px * (1 + 1e-6) + 1e-9)
     result.summary.warnings.push_back("refined RMS " + format_number(result.rms_px) +
                                       " px is worse than OpenCV's " +
-                                      format_number(result.summary.opencv_rms_px) + " px");
+                                      format_number(result.summary.initial_rms_px) + " px");
 
-  // ---- 4. Covariance.
-  ceres::Covariance::Options cov_options;
-  cov_options.algorithm_type = ceres::DENSE_SVD;
-  cov_options.null_space_rank = 0;  // a rank-deficient problem is an error, not truncated
-  cov_options.num_threads = 1;
-  ceres::Covariance covariance(cov_options);
-  std::vector<std::pair<const double*, const double*>> blocks = {{cam_block, cam_block}};
-  for (std::size_t v = 0; v < views.size(); ++v) {
-    blocks.emplace_back(pose_block(v), pose_block(v));
-    blocks.emplace_back(cam_block, pose_block(v));
-  }
-  if (!covariance.Compute(blocks, &problem))
-    throw NumericalError(
-        "camera calibration: the covariance cannot be computed because the normal matrix is "
-        "rank-deficient, i.e. some parameter is not observable from these views (e.g. the "
-        "Scheimpflug tilt without lens distortion: set fix_tilt, or add views at other "
-        "distances and angles)");
-  const double s0_sq = result.variance_factor;
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> cc(n, n);
-  covariance.GetCovarianceBlock(cam_block, cam_block, cc.data());
-  result.camera_covariance = s0_sq * cc;
+  // Pitch uncertainty: a common scale of target and translations leaves the images unchanged,
+  // so it enters only the translations (file comment).
   const double rel_u_pitch = target.u_pitch_mm / target.pitch_mm;
-  for (std::size_t v = 0; v < views.size(); ++v) {
-    Eigen::Matrix<double, 6, 6, Eigen::RowMajor> pp;
-    covariance.GetCovarianceBlock(pose_block(v), pose_block(v), pp.data());
-    Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor> cp(n, 6);
-    covariance.GetCovarianceBlock(cam_block, pose_block(v), cp.data());
-    CalibratedView& out = result.views[v];
-    out.pose_covariance = s0_sq * pp;
-    const Eigen::Vector3d t = views[v].pose.tail<3>();
+  for (CalibratedView& out : result.views) {
+    const Eigen::Vector3d t = out.cam_from_target.translation_mm;
     out.pose_covariance.bottomRightCorner<3, 3>() += rel_u_pitch * rel_u_pitch * t * t.transpose();
-    out.camera_pose_covariance = s0_sq * cp;
   }
   result.summary.solve_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
@@ -474,7 +240,7 @@ Json to_json(const CentralCalibrationOptions& o) {
               {"parameter_tolerance", o.parameter_tolerance}};
 }
 
-Json to_json(const CentralCalibrationResult& r) {
+Json to_json(const CameraCalibrationResult& r, const Json& options, const Json& extra_members) {
   const auto& names = param_names(r.camera.model);
   const Eigen::VectorXd sigma = r.camera_sigma();
   Json sigma_json = Json::object();
@@ -497,9 +263,9 @@ Json to_json(const CentralCalibrationResult& r) {
               {"pitch_mm", r.target.pitch_mm},
               {"u_pitch_mm", r.target.u_pitch_mm},
               {"certificate_number", r.target.certificate_number}};
-  Json summary{{"termination", r.summary.termination},     {"iterations", r.summary.iterations},
-               {"initial_cost", r.summary.initial_cost},   {"final_cost", r.summary.final_cost},
-               {"opencv_rms_px", r.summary.opencv_rms_px}, {"warnings", r.summary.warnings}};
+  Json summary{{"termination", r.summary.termination},       {"iterations", r.summary.iterations},
+               {"initial_cost", r.summary.initial_cost},     {"final_cost", r.summary.final_cost},
+               {"initial_rms_px", r.summary.initial_rms_px}, {"warnings", r.summary.warnings}};
   Json j{{"schema", "tracemet.camera_calibration/1"},
          {"camera", to_json(r.camera)},
          {"param_names", names},
@@ -514,13 +280,20 @@ Json to_json(const CentralCalibrationResult& r) {
          {"views", views},
          {"target", target},
          {"software", std::string("tracemet ") + TRACEMET_VERSION},
-         {"options", to_json(r.options)},
+         {"options", options},
          {"summary", summary}};
+  for (auto it = extra_members.begin(); it != extra_members.end(); ++it) {
+    if (j.contains(it.key()))
+      throw Error("internal: calibration JSON member '" + it.key() + "' given twice");
+    j[it.key()] = it.value();
+  }
   // The id identifies the calibration by its content: the same inputs and software give the
   // same id whenever they ran (date and solve time are left out).
   j["id"] = sha256_hex(dump_json(j)).substr(0, 16);
   j["date_utc"] = r.date_utc;
   return j;
 }
+
+Json to_json(const CentralCalibrationResult& r) { return to_json(r, to_json(r.options)); }
 
 }  // namespace tracemet

@@ -26,7 +26,7 @@
 //    rank-deficient, which is reported as a NumericalError (fix the tilt or add distortion).
 //
 // Failure modes (nothing is returned, no file is written):
-//  - InputError: invalid options; model telecentric; a detection whose point count differs
+//  - InputError: invalid options; model telecentric (calib/telecentric.h); a detection whose point count differs
 //    from the target; views of different image sizes (both named); fewer than min_views views
 //    with the target found (the missing ones named).
 //  - NumericalError: all target planes nearly parallel (the spread is stated); OpenCV's
@@ -82,11 +82,14 @@ struct CentralCalibrationOptions {
   void validate(const std::string& where) const;
 };
 
+// ---- Shared by every camera calibration (central here, telecentric in calib/telecentric.h).
+
 struct CalibratedView {
   std::string image_name;
   std::string image_sha256;  // may be empty (synthetic views)
   AngleAxisPose cam_from_target;
-  // Covariance of [ω (rad), t (mm)], including the pitch uncertainty in t (see above).
+  // Covariance of [ω (rad), t (mm)], including the pitch uncertainty in t (see above). Rows and
+  // columns of pose entries that the calibration holds fixed (tz of a telecentric view) are 0.
   Eigen::Matrix<double, 6, 6> pose_covariance = Eigen::Matrix<double, 6, 6>::Zero();
   // Cross-covariance camera params (rows, storage order) x pose (columns), num_params x 6.
   Eigen::MatrixXd camera_pose_covariance;
@@ -94,18 +97,22 @@ struct CalibratedView {
   double rms_px = 0;  // sqrt(mean over points of |residual|²), px
 };
 
-struct CentralCalibrationSummary {
+struct CameraCalibrationSummary {
   // "not run" until the solver ran; then Ceres' termination type ("CONVERGENCE") and message.
   std::string termination = "not run";
   int iterations = 0;
-  double initial_cost = 0;  // Ceres cost (½ Σ weighted r²) at the OpenCV solution
+  double initial_cost = 0;  // Ceres cost (½ Σ weighted r²) at the initial estimate
   double final_cost = 0;
-  double opencv_rms_px = 0;  // RMS of cv::calibrateCamera (its definition, as rms_px below)
-  double solve_time_s = 0;   // Ceres solve + covariance, wall clock
+  // RMS reprojection error of the initial estimate (as rms_px below), px: cv::calibrateCamera's
+  // for the central models, the closed-form solution's for the telecentric one.
+  double initial_rms_px = 0;
+  double solve_time_s = 0;            // initial estimate + Ceres solve + covariance, wall clock
   std::vector<std::string> warnings;  // skipped views, refinement worse than OpenCV, ...
 };
+using CentralCalibrationSummary = CameraCalibrationSummary;
 
-struct CentralCalibrationResult {
+// What every camera calibration returns; the model-specific result adds its options.
+struct CameraCalibrationResult {
   Camera camera;  // params in camera.h storage order
   // num_params x num_params, storage order; rows/columns of fixed parameters are zero.
   Eigen::MatrixXd camera_covariance;
@@ -120,15 +127,18 @@ struct CentralCalibrationResult {
   double rms_px = 0;
   int num_points = 0;
   int num_residuals = 0;
-  int num_free_params = 0;  // intrinsics estimated + 6 per view
+  int num_free_params = 0;  // intrinsics estimated + the free pose entries of every view
   Target target;
-  CentralCalibrationOptions options;
-  CentralCalibrationSummary summary;
+  CameraCalibrationSummary summary;
   std::string date_utc;  // ISO 8601, e.g. "2025-01-31T12:00:00Z", when the calibration ran
 
   [[nodiscard]] int num_views() const { return static_cast<int>(views.size()); }
   // Standard uncertainties of the camera params (sqrt of the covariance diagonal).
   [[nodiscard]] Eigen::VectorXd camera_sigma() const;
+};
+
+struct CentralCalibrationResult : CameraCalibrationResult {
+  CentralCalibrationOptions options;
 };
 
 // Calibrates the camera from target detections (one per image; those with found = false are
@@ -139,18 +149,25 @@ struct CentralCalibrationResult {
 
 [[nodiscard]] Json to_json(const CentralCalibrationOptions& options);
 
-// The calibration file content (schema "tracemet.camera_calibration/1"):
+// The calibration file content (schema "tracemet.camera_calibration/1"), for every model:
 //   {"schema", "id" (SHA-256 of the content without id and date, first 16 hex digits),
 //    "camera": camera JSON exactly as camera_from_json() reads it,
 //    "param_names": [...], "camera_covariance": [[...], ...] (row-major, param_names order),
 //    "camera_sigma": {"fx": ..., ...}, "rms_px", "sigma_px", "variance_factor",
-//    "num_views", "num_points",
+//    "num_views", "num_points", "num_free_params",
 //    "views": [{"image", "sha256", "rms_px", "num_points",
 //               "cam_from_target": {"angle_axis": [3], "translation_mm": [3]},
 //               "pose_covariance": [[6x6]]}, ...],
 //    "target": {"id", "type", "rows", "cols", "pitch_mm", "u_pitch_mm", "certificate_number"},
 //    "date_utc", "software": "tracemet <TRACEMET_VERSION>",
-//    "options": {...}, "summary": {"termination", "iterations", ..., "warnings": [...]}}
+//    "options": {...}, "summary": {"termination", "iterations", "initial_cost", "final_cost",
+//                                  "initial_rms_px", "warnings": [...]},
+//    plus the model's `extra_members` (telecentric: "pose_convention", calib/telecentric.h)}.
+// `options` is the model's options JSON; `extra_members` (an object) is merged at the top level
+// before the id is computed.
+[[nodiscard]] Json to_json(const CameraCalibrationResult& result, const Json& options,
+                           const Json& extra_members = Json::object());
+// to_json(result, to_json(result.options)).
 [[nodiscard]] Json to_json(const CentralCalibrationResult& result);
 
 }  // namespace tracemet

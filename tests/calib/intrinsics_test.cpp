@@ -111,7 +111,7 @@ TEST_P(CalibrationAccuracy, ParametersWithinReportedSigmaOfTruth) {
       "%s: %d views, %d points, rms %.4f px, sigma %.4f px (injected %.3f), "
       "OpenCV rms %.4f px, %d iterations, %.3f s\n",
       s.name.c_str(), r.num_views(), r.num_points, r.rms_px, r.sigma_px, s.noise_px,
-      r.summary.opencv_rms_px, r.summary.iterations, r.summary.solve_time_s);
+      r.summary.initial_rms_px, r.summary.iterations, r.summary.solve_time_s);
   for (int i = 0; i < num_params(s.camera.model); ++i) {
     const double err = r.camera.params[i] - s.camera.params[i];
     if (sigma[i] == 0) {  // fixed: stays at its (true) initial value

@@ -53,7 +53,7 @@ TEST(RealData, LinelightCameraCalibration) {
   std::printf(
       "linelight-calib: %d views, %d points, rms %.4f px (OpenCV %.4f px), "
       "sigma %.4f px, %d iterations, %.2f s\n",
-      r.num_views(), r.num_points, r.rms_px, r.summary.opencv_rms_px, r.sigma_px,
+      r.num_views(), r.num_points, r.rms_px, r.summary.initial_rms_px, r.sigma_px,
       r.summary.iterations, r.summary.solve_time_s);
   std::printf("  fx %.3f ± %.3f  fy %.3f ± %.3f  (authors 1144.439, 1142.488)\n", p[0], s[0], p[1],
               s[1]);
@@ -68,7 +68,7 @@ TEST(RealData, LinelightCameraCalibration) {
   EXPECT_TRUE(r.summary.warnings.empty());
   EXPECT_EQ(r.num_views(), 12);
   EXPECT_LE(r.rms_px, kMaxRmsPx);
-  EXPECT_LE(r.rms_px, r.summary.opencv_rms_px + kOpenCvRmsSlackPx);
+  EXPECT_LE(r.rms_px, r.summary.initial_rms_px + kOpenCvRmsSlackPx);
   EXPECT_NEAR(p[0] / kAuthorsFx, 1.0, kFxRelTol);
   for (int i = 0; i < s.size(); ++i) EXPECT_GT(s[i], 0.0) << param_names(r.camera.model)[i];
 

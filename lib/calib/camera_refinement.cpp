@@ -1,0 +1,317 @@
+#include "calib/camera_refinement.h"
+
+#include <ceres/ceres.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <ctime>
+#include <sstream>
+
+#include "calib/reprojection_cost.h"
+#include "core/error.h"
+
+namespace tracemet::calib_detail {
+namespace {
+
+// x = x0 + D·S·δ: a linear manifold that holds the `constant` indices fixed and scales the
+// others by `scale` (one entry per ambient index). The scale makes the tangent-space Jacobian
+// columns O(1), so that ceres::Covariance's rank test (λ_min/λ_max against
+// min_reciprocal_condition_number) sees correlations, not units (fx in px next to k3 and
+// angles in rad spans ~10 orders of magnitude in JᵀJ). Covariance is lifted back to the
+// ambient parameters by Ceres through PlusJacobian, so results are in the original units.
+class ScaledSubsetManifold final : public ceres::Manifold {
+ public:
+  ScaledSubsetManifold(const std::vector<double>& scale, const std::vector<bool>& constant)
+      : ambient_(static_cast<int>(scale.size())) {
+    for (int i = 0; i < ambient_; ++i) {
+      if (!constant[i]) {
+        free_.push_back(i);
+        scale_.push_back(scale[i]);
+      }
+    }
+  }
+  int AmbientSize() const override { return ambient_; }
+  int TangentSize() const override { return static_cast<int>(free_.size()); }
+  bool Plus(const double* x, const double* delta, double* x_plus_delta) const override {
+    std::copy(x, x + ambient_, x_plus_delta);
+    for (std::size_t k = 0; k < free_.size(); ++k) x_plus_delta[free_[k]] += scale_[k] * delta[k];
+    return true;
+  }
+  bool PlusJacobian(const double*, double* jacobian) const override {
+    const int t = TangentSize();
+    std::fill(jacobian, jacobian + ambient_ * t, 0.0);
+    for (int k = 0; k < t; ++k) jacobian[free_[k] * t + k] = scale_[k];
+    return true;
+  }
+  bool Minus(const double* y, const double* x, double* y_minus_x) const override {
+    for (std::size_t k = 0; k < free_.size(); ++k)
+      y_minus_x[k] = (y[free_[k]] - x[free_[k]]) / scale_[k];
+    return true;
+  }
+  bool MinusJacobian(const double*, double* jacobian) const override {
+    const int t = TangentSize();
+    std::fill(jacobian, jacobian + ambient_ * t, 0.0);
+    for (int k = 0; k < t; ++k) jacobian[k * ambient_ + free_[k]] = 1.0 / scale_[k];
+    return true;
+  }
+
+ private:
+  int ambient_;
+  std::vector<int> free_;
+  std::vector<double> scale_;
+};
+
+}  // namespace
+
+std::string format_number(double x, int precision) {
+  std::ostringstream os;
+  os.precision(precision);
+  os << x;
+  return os.str();
+}
+
+std::string utc_now_iso8601() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buffer[32];
+  std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buffer;
+}
+
+std::vector<const TargetDetection*> usable_views(const Target& target,
+                                                 const std::vector<TargetDetection>& detections,
+                                                 int min_views,
+                                                 std::vector<std::string>* warnings) {
+  std::vector<const TargetDetection*> views;
+  std::vector<std::string> missing;
+  for (const TargetDetection& d : detections) {
+    if (!d.found) {
+      missing.push_back(d.image_name);
+      warnings->push_back("skipped " + d.image_name + ": " +
+                          (d.message.empty() ? "target not found" : d.message));
+      continue;
+    }
+    if (static_cast<int>(d.image_points_px.size()) != target.num_points())
+      throw InputError(d.image_name + ": detection has " +
+                       std::to_string(d.image_points_px.size()) + " points, target '" + target.id +
+                       "' has " + std::to_string(target.num_points()));
+    if (!(std::isfinite(d.sigma_px) && d.sigma_px > 0))
+      throw InputError(d.image_name + ": detection sigma_px must be finite and > 0, got " +
+                       format_number(d.sigma_px));
+    for (const auto& uv : d.image_points_px)
+      if (!uv.allFinite()) throw InputError(d.image_name + ": non-finite image point");
+    if (!views.empty()) {
+      const TargetDetection& first = *views.front();
+      if (d.image_width != first.image_width || d.image_height != first.image_height)
+        throw InputError("images of different sizes: " + first.image_name + " is " +
+                         std::to_string(first.image_width) + "x" +
+                         std::to_string(first.image_height) + " px, " + d.image_name + " is " +
+                         std::to_string(d.image_width) + "x" + std::to_string(d.image_height) +
+                         " px (one calibration needs one sensor format)");
+    }
+    views.push_back(&d);
+  }
+  if (static_cast<int>(views.size()) < min_views) {
+    std::string message = "too few calibration views: the target was found in " +
+                          std::to_string(views.size()) + " of " +
+                          std::to_string(detections.size()) + " images, need at least " +
+                          std::to_string(min_views) + " (min_views)";
+    if (!missing.empty()) {
+      message += "; not found in:";
+      for (const auto& m : missing) message += " " + m;
+    }
+    throw InputError(message);
+  }
+  if (views.front()->image_width <= 0 || views.front()->image_height <= 0)
+    throw InputError(views.front()->image_name + ": image size must be positive");
+  return views;
+}
+
+double rms_reprojection_px(const Camera& camera, const std::vector<Eigen::Vector3d>& object,
+                           const std::vector<const TargetDetection*>& views,
+                           const std::vector<Vector6d>& poses) {
+  double sum_sq = 0;
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    for (std::size_t k = 0; k < object.size(); ++k) {
+      const auto uv = project(camera, transform_point(poses[v], object[k]));
+      if (!uv)
+        throw NumericalError(views[v]->image_name + ": target point " + std::to_string(k) +
+                             " does not project with the camera");
+      sum_sq += (*uv - views[v]->image_points_px[k]).squaredNorm();
+    }
+  }
+  return std::sqrt(sum_sq / static_cast<double>(views.size() * object.size()));
+}
+
+void refine_camera_and_poses(const RefinementSetup& setup,
+                             const std::vector<Eigen::Vector3d>& object,
+                             const std::vector<const TargetDetection*>& views,
+                             const std::vector<Vector6d>& initial_poses,
+                             CameraCalibrationResult* result) {
+  const int n = num_params(setup.model);
+  const int width = setup.width, height = setup.height;
+  ceres::Problem::Options problem_options;
+  ceres::Problem problem(problem_options);
+
+  // Natural scales of the parameters: 1 / RMS Jacobian column at the initial solution.
+  Eigen::VectorXd cam_col2 = Eigen::VectorXd::Zero(n);
+  std::vector<Vector6d> pose_col2(views.size(), Vector6d::Zero());
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    const TargetDetection& d = *views[v];
+    for (std::size_t k = 0; k < object.size(); ++k) {
+      ReprojectionCost cost(setup.model, width, height, object[k], d.image_points_px[k],
+                            d.sigma_px);
+      double residual[2];
+      Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor> j_cam(2, n);
+      Eigen::Matrix<double, 2, 6, Eigen::RowMajor> j_pose;
+      const double* params[2] = {setup.initial_camera.data(), initial_poses[v].data()};
+      double* jac[2] = {j_cam.data(), j_pose.data()};
+      if (!cost.Evaluate(params, residual, jac))
+        throw NumericalError(d.image_name + ": target point " + std::to_string(k) +
+                             " does not project with the initial calibration (behind the "
+                             "camera or outside the distortion model's valid region)");
+      cam_col2 += j_cam.colwise().squaredNorm().transpose();
+      pose_col2[v] += j_pose.colwise().squaredNorm().transpose();
+    }
+  }
+  const auto scale_of = [](double col2) { return col2 > 0 ? 1.0 / std::sqrt(col2) : 1.0; };
+  std::vector<double> cam_scale(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) cam_scale[i] = scale_of(cam_col2[i]);
+  const std::vector<bool> pose_constant(setup.pose_constant.begin(), setup.pose_constant.end());
+
+  // All parameter blocks in one array, camera first, then the views in order: Ceres'
+  // covariance orders blocks by address, so this keeps its arithmetic (and the output bits)
+  // independent of where the heap happened to put separately allocated blocks.
+  std::vector<double> storage(static_cast<std::size_t>(n) + 6 * views.size());
+  double* const cam_block = storage.data();
+  const auto pose_block = [&](std::size_t v) { return storage.data() + n + 6 * v; };
+  Eigen::Map<Eigen::VectorXd>(cam_block, n) = setup.initial_camera;
+  for (std::size_t v = 0; v < views.size(); ++v)
+    Eigen::Map<Vector6d>(pose_block(v)) = initial_poses[v];
+
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    const TargetDetection& d = *views[v];
+    for (std::size_t k = 0; k < object.size(); ++k)
+      problem.AddResidualBlock(new ReprojectionCost(setup.model, width, height, object[k],
+                                                    d.image_points_px[k], d.sigma_px),
+                               nullptr, cam_block, pose_block(v));
+    std::vector<double> pose_scale(6);
+    for (int i = 0; i < 6; ++i) pose_scale[i] = scale_of(pose_col2[v][i]);
+    problem.SetManifold(pose_block(v), new ScaledSubsetManifold(pose_scale, pose_constant));
+  }
+  problem.SetManifold(cam_block, new ScaledSubsetManifold(cam_scale, setup.camera_constant));
+
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+  solver_options.max_num_iterations = setup.max_iterations;
+  solver_options.function_tolerance = setup.function_tolerance;
+  solver_options.gradient_tolerance = setup.gradient_tolerance;
+  solver_options.parameter_tolerance = setup.parameter_tolerance;
+  solver_options.num_threads = 1;  // deterministic
+  solver_options.logging_type = ceres::SILENT;
+  solver_options.minimizer_progress_to_stdout = false;
+  ceres::Solver::Summary solver_summary;
+  ceres::Solve(solver_options, &problem, &solver_summary);
+  CameraCalibrationSummary& summary = result->summary;
+  summary.termination =
+      std::string(ceres::TerminationTypeToString(solver_summary.termination_type)) + ": " +
+      solver_summary.message;
+  summary.iterations = static_cast<int>(solver_summary.iterations.size());
+  summary.initial_cost = solver_summary.initial_cost;
+  summary.final_cost = solver_summary.final_cost;
+  if (solver_summary.termination_type == ceres::NO_CONVERGENCE && setup.require_convergence)
+    throw NumericalError("camera calibration did not converge in " +
+                         std::to_string(setup.max_iterations) +
+                         " iterations (raise max_iterations): " + solver_summary.message);
+  if (solver_summary.termination_type != ceres::CONVERGENCE &&
+      solver_summary.termination_type != ceres::NO_CONVERGENCE)
+    throw NumericalError("camera calibration failed (" + summary.termination + ")");
+
+  const Eigen::VectorXd cam = Eigen::Map<const Eigen::VectorXd>(cam_block, n);
+  std::vector<Vector6d> poses(views.size());
+  for (std::size_t v = 0; v < views.size(); ++v)
+    poses[v] = Eigen::Map<const Vector6d>(pose_block(v));
+
+  // ---- Residual statistics.
+  const int num_free_cam = static_cast<int>(
+      std::count(setup.camera_constant.begin(), setup.camera_constant.end(), false));
+  const int num_free_pose =
+      static_cast<int>(std::count(pose_constant.begin(), pose_constant.end(), false));
+  result->num_points = static_cast<int>(views.size() * object.size());
+  result->num_residuals = 2 * result->num_points;
+  result->num_free_params = num_free_cam + num_free_pose * static_cast<int>(views.size());
+  const int dof = result->num_residuals - result->num_free_params;
+  if (dof <= 0)
+    throw NumericalError(
+        "camera calibration has no redundancy: " + std::to_string(result->num_residuals) +
+        " residuals for " + std::to_string(result->num_free_params) + " parameters; add views");
+  result->camera.model = setup.model;
+  result->camera.width = width;
+  result->camera.height = height;
+  result->camera.params = cam;
+  try {
+    result->camera.validate("calibrated camera");
+  } catch (const InputError& e) {
+    throw NumericalError(std::string("camera calibration converged to an invalid camera: ") +
+                         e.what());
+  }
+  double sum_sq_px = 0;
+  result->views.clear();
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    const TargetDetection& d = *views[v];
+    double view_sq = 0;
+    for (std::size_t k = 0; k < object.size(); ++k) {
+      const auto uv = project(result->camera, transform_point(poses[v], object[k]));
+      if (!uv)
+        throw NumericalError(d.image_name +
+                             ": a target point does not project with "
+                             "the calibrated camera");
+      view_sq += (*uv - d.image_points_px[k]).squaredNorm();
+    }
+    sum_sq_px += view_sq;
+    CalibratedView out;
+    out.image_name = d.image_name;
+    out.image_sha256 = d.image_sha256;
+    out.cam_from_target = AngleAxisPose::from_vector(poses[v]);
+    out.num_points = static_cast<int>(object.size());
+    out.rms_px = std::sqrt(view_sq / static_cast<double>(object.size()));
+    result->views.push_back(std::move(out));
+  }
+  result->rms_px = std::sqrt(sum_sq_px / result->num_points);
+  result->sigma_px = std::sqrt(sum_sq_px / dof);
+  result->variance_factor = 2 * solver_summary.final_cost / dof;
+
+  // ---- Covariance.
+  if (!setup.compute_covariance) return;
+  ceres::Covariance::Options cov_options;
+  cov_options.algorithm_type = ceres::DENSE_SVD;
+  cov_options.null_space_rank = 0;  // a rank-deficient problem is an error, not truncated
+  cov_options.num_threads = 1;
+  ceres::Covariance covariance(cov_options);
+  std::vector<std::pair<const double*, const double*>> blocks = {{cam_block, cam_block}};
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    blocks.emplace_back(pose_block(v), pose_block(v));
+    blocks.emplace_back(cam_block, pose_block(v));
+  }
+  if (!covariance.Compute(blocks, &problem))
+    throw NumericalError(
+        "camera calibration: the covariance cannot be computed because the normal matrix is "
+        "rank-deficient, i.e. some parameter is not observable from these views (" +
+        setup.rank_deficiency_hint + ")");
+  const double s0_sq = result->variance_factor;
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> cc(n, n);
+  covariance.GetCovarianceBlock(cam_block, cam_block, cc.data());
+  result->camera_covariance = s0_sq * cc;
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    Eigen::Matrix<double, 6, 6, Eigen::RowMajor> pp;
+    covariance.GetCovarianceBlock(pose_block(v), pose_block(v), pp.data());
+    Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor> cp(n, 6);
+    covariance.GetCovarianceBlock(cam_block, pose_block(v), cp.data());
+    result->views[v].pose_covariance = s0_sq * pp;
+    result->views[v].camera_pose_covariance = s0_sq * cp;
+  }
+}
+
+}  // namespace tracemet::calib_detail
