@@ -11,5 +11,6 @@ namespace tracemet::cli {
 int run_simulate(const std::vector<std::string>& args);
 int run_reconstruct(const std::vector<std::string>& args);
 int run_steps(const std::vector<std::string>& args);
+int run_calibrate(const std::vector<std::string>& args);
 
 }  // namespace tracemet::cli

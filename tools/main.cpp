@@ -23,8 +23,17 @@ const std::vector<Command>& commands() {
       {"simulate", "simulate [--config FILE | --preset NAME] --out SCAN_DIR [--seed N] [--threads N]\n"
                    "      virtual scanner: writes a scan directory (frames, stage.csv, scan.json,\n"
                    "      truth.json); without --config/--preset the default step-master scan;\n"
-                   "      --print-config prints the config instead",
+                   "      --print-config prints the config instead\n"
+                   "  tracemet simulate --calib-preset NAME | --calib-config FILE [--preset NAME |\n"
+                   "      --config FILE] --out SET_DIR [--seed N]\n"
+                   "      a calibration image set (target, laser and stage-motion images,\n"
+                   "      calibset.json, truth.json) for the sensor the set names or the one given",
        tracemet::cli::run_simulate},
+      {"calibrate", "calibrate camera --images DIR --target TARGET.json --out CAMERA.json\n"
+                    "      [--model pinhole|scheimpflug|telecentric]\n"
+                    "      camera calibration with covariance from a calibration image set (a\n"
+                    "      directory with calibset.json, or plain target images with --model)",
+       tracemet::cli::run_calibrate},
       {"reconstruct", "reconstruct SCAN_DIR --calib CALIB.json --out CLOUD.ply\n"
                       "      [--extractor centroid|gauss|steger] [--summary SUMMARY.json] [--threads N]\n"
                       "      stripe extraction + triangulation + mosaic; CALIB may be a\n"

@@ -145,6 +145,38 @@ double rms_reprojection_px(const Camera& camera, const std::vector<Eigen::Vector
   return std::sqrt(sum_sq / static_cast<double>(views.size() * object.size()));
 }
 
+Eigen::VectorXd pitch_gradient_camera(const Camera& camera) {
+  const Eigen::VectorXd& p = camera.params;
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(p.size());
+  if (camera.model != CameraModel::kTelecentric) return g;
+  // camera.h storage order: m, u0, v0, k1, k2, xd, yd.
+  g[0] = -p[0];
+  g[3] = -2 * p[3];
+  g[4] = -4 * p[4];
+  g[5] = p[5];
+  g[6] = p[6];
+  return g;
+}
+
+Vector6d pitch_gradient_pose(CameraModel model, const AngleAxisPose& cam_from_target) {
+  Vector6d g = Vector6d::Zero();
+  g.tail<3>() = cam_from_target.translation_mm;
+  if (model == CameraModel::kTelecentric) g[5] = 0;  // tz is held at 0, not a parameter
+  return g;
+}
+
+void add_pitch_covariance(double rel_u_pitch, CameraCalibrationResult* result) {
+  if (!(rel_u_pitch > 0)) return;
+  const Eigen::VectorXd g_cam = rel_u_pitch * pitch_gradient_camera(result->camera);
+  result->camera_covariance += g_cam * g_cam.transpose();
+  for (CalibratedView& v : result->views) {
+    const Vector6d g_pose =
+        rel_u_pitch * pitch_gradient_pose(result->camera.model, v.cam_from_target);
+    v.pose_covariance += g_pose * g_pose.transpose();
+    if (v.camera_pose_covariance.size() > 0) v.camera_pose_covariance += g_cam * g_pose.transpose();
+  }
+}
+
 void refine_camera_and_poses(const RefinementSetup& setup,
                              const std::vector<Eigen::Vector3d>& object,
                              const std::vector<const TargetDetection*>& views,

@@ -84,4 +84,17 @@ void refine_camera_and_poses(const RefinementSetup& setup,
                                          const std::vector<const TargetDetection*>& views,
                                          const std::vector<Vector6d>& poses);
 
+// ---- The pitch of the target: g = d(parameters)/d(ln pitch).
+// Scaling the target by s gives the same images with the parameters moved along g (the scale
+// invariance of calib/intrinsics.h and calib/telecentric.h "Pitch"). Each calibration adds
+// (u_pitch/pitch)² g gᵀ to camera_covariance, pose_covariance and camera_pose_covariance (the
+// per-view blocks of one rank-one term that is fully correlated between views); the laser-plane
+// calibration (calib/laser_plane.h) uses the same g to rebuild the correlation between views.
+//   central:     camera 0 (the intrinsics do not depend on the pitch), pose (0, 0, 0, t).
+//   telecentric: camera (−m, 0, 0, −2 k1, −4 k2, xd, yd), pose (0, 0, 0, tx, ty, 0).
+[[nodiscard]] Eigen::VectorXd pitch_gradient_camera(const Camera& camera);
+[[nodiscard]] Vector6d pitch_gradient_pose(CameraModel model, const AngleAxisPose& cam_from_target);
+// Adds (rel_u_pitch)² g gᵀ to the covariances of `result` (camera, every view, cross terms).
+void add_pitch_covariance(double rel_u_pitch, CameraCalibrationResult* result);
+
 }  // namespace tracemet::calib_detail

@@ -53,16 +53,6 @@ double normal_spread_rad(const std::vector<UsedView>& views) {
   return spread;
 }
 
-Json matrix_json(const Eigen::MatrixXd& m) {
-  Json rows = Json::array();
-  for (int i = 0; i < m.rows(); ++i) {
-    Json row = Json::array();
-    for (int j = 0; j < m.cols(); ++j) row.push_back(m(i, j));
-    rows.push_back(row);
-  }
-  return rows;
-}
-
 }  // namespace
 
 void CentralCalibrationOptions::validate(const std::string& where) const {
@@ -212,11 +202,7 @@ CentralCalibrationResult calibrate_central(const Target& target,
 
   // Pitch uncertainty: a common scale of target and translations leaves the images unchanged,
   // so it enters only the translations (file comment).
-  const double rel_u_pitch = target.u_pitch_mm / target.pitch_mm;
-  for (CalibratedView& out : result.views) {
-    const Eigen::Vector3d t = out.cam_from_target.translation_mm;
-    out.pose_covariance.bottomRightCorner<3, 3>() += rel_u_pitch * rel_u_pitch * t * t.transpose();
-  }
+  calib_detail::add_pitch_covariance(target.u_pitch_mm / target.pitch_mm, &result);
   result.summary.solve_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return result;
@@ -254,7 +240,7 @@ Json to_json(const CameraCalibrationResult& r, const Json& options, const Json& 
                      {"cam_from_target",
                       {{"angle_axis", to_json(v.cam_from_target.angle_axis)},
                        {"translation_mm", to_json(v.cam_from_target.translation_mm)}}},
-                     {"pose_covariance", matrix_json(v.pose_covariance)}});
+                     {"pose_covariance", matrix_to_json(v.pose_covariance)}});
   }
   Json target{{"id", r.target.id},
               {"type", to_string(r.target.type)},
@@ -269,7 +255,7 @@ Json to_json(const CameraCalibrationResult& r, const Json& options, const Json& 
   Json j{{"schema", "tracemet.camera_calibration/1"},
          {"camera", to_json(r.camera)},
          {"param_names", names},
-         {"camera_covariance", matrix_json(r.camera_covariance)},
+         {"camera_covariance", matrix_to_json(r.camera_covariance)},
          {"camera_sigma", sigma_json},
          {"rms_px", r.rms_px},
          {"sigma_px", r.sigma_px},

@@ -282,24 +282,7 @@ TelecentricCalibrationResult calibrate_telecentric(const Target& target,
     if (!on_telecentric_branch(v.cam_from_target.rotation())) v = mirror_telecentric_view(v);
 
   // ---- Pitch uncertainty: g = d(parameters)/d(ln pitch) (file comment), rank-one term.
-  const double rel_u_pitch = target.u_pitch_mm / target.pitch_mm;
-  if (rel_u_pitch > 0) {
-    const Eigen::VectorXd& p = result.camera.params;
-    Eigen::VectorXd g_cam = Eigen::VectorXd::Zero(p.size());
-    g_cam[kM] = -p[kM];
-    g_cam[kK1] = -2 * p[kK1];
-    g_cam[kK2] = -4 * p[kK2];
-    g_cam[kXd] = p[kXd];
-    g_cam[kYd] = p[kYd];
-    g_cam *= rel_u_pitch;
-    result.camera_covariance += g_cam * g_cam.transpose();
-    for (CalibratedView& v : result.views) {
-      Vector6d g_pose = Vector6d::Zero();
-      g_pose.segment<2>(3) = rel_u_pitch * v.cam_from_target.translation_mm.head<2>();
-      v.pose_covariance += g_pose * g_pose.transpose();
-      v.camera_pose_covariance += g_cam * g_pose.transpose();
-    }
-  }
+  calib_detail::add_pitch_covariance(target.u_pitch_mm / target.pitch_mm, &result);
   result.summary.solve_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return result;

@@ -165,6 +165,55 @@ std::vector<double> JsonObjectReader::numbers(const std::string& key, int expect
   return out;
 }
 
+Eigen::MatrixXd JsonObjectReader::matrix(const std::string& key, int rows, int cols) {
+  const Json& v = member(key);
+  if (!v.is_array()) throw InputError(where(key) + ": expected an array of rows");
+  const int n = static_cast<int>(v.size());
+  if (rows >= 0 && n != rows)
+    throw InputError(where(key) + ": expected " + std::to_string(rows) + " rows, got " +
+                     std::to_string(n));
+  if (n == 0) return Eigen::MatrixXd(0, 0);
+  const int m = v[0].is_array() ? static_cast<int>(v[0].size()) : -1;
+  if (m < 0 || (cols >= 0 && m != cols))
+    throw InputError(where(key) + "[0]: expected an array of " +
+                     (cols >= 0 ? std::to_string(cols) : std::string("n")) + " numbers");
+  Eigen::MatrixXd out(n, m);
+  for (int i = 0; i < n; ++i) {
+    const std::string at = where(key) + "[" + std::to_string(i) + "]";
+    if (!v[i].is_array() || static_cast<int>(v[i].size()) != m)
+      throw InputError(at + ": expected an array of " + std::to_string(m) + " numbers");
+    for (int j = 0; j < m; ++j) {
+      if (!v[i][j].is_number() || !std::isfinite(v[i][j].get<double>()))
+        throw InputError(at + "[" + std::to_string(j) + "]: expected a finite number");
+      out(i, j) = v[i][j].get<double>();
+    }
+  }
+  return out;
+}
+
+std::vector<std::string> JsonObjectReader::strings(const std::string& key) {
+  const Json& v = member(key);
+  if (!v.is_array()) throw InputError(where(key) + ": expected an array of strings");
+  std::vector<std::string> out;
+  out.reserve(v.size());
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (!v[i].is_string())
+      throw InputError(where(key) + "[" + std::to_string(i) + "]: expected a string");
+    out.push_back(v[i].get<std::string>());
+  }
+  return out;
+}
+
+Json matrix_to_json(const Eigen::MatrixXd& m) {
+  Json rows = Json::array();
+  for (int i = 0; i < m.rows(); ++i) {
+    Json row = Json::array();
+    for (int j = 0; j < m.cols(); ++j) row.push_back(m(i, j));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
 Eigen::Vector3d JsonObjectReader::vector3(const std::string& key) {
   const auto v = numbers(key, 3);
   return {v[0], v[1], v[2]};

@@ -53,6 +53,11 @@ class JsonObjectReader {
   [[nodiscard]] Eigen::Vector3d vector3(const std::string& key);
   // A 3-vector that must have unit length within `tolerance` (e.g. a plane normal).
   [[nodiscard]] Eigen::Vector3d unit_vector3(const std::string& key, double tolerance = 1e-6);
+  // Array of arrays of finite numbers, all of one length (row-major); `rows` / `cols` < 0
+  // accept any size. An empty array gives a 0 x 0 matrix.
+  [[nodiscard]] Eigen::MatrixXd matrix(const std::string& key, int rows = -1, int cols = -1);
+  // Array of strings.
+  [[nodiscard]] std::vector<std::string> strings(const std::string& key);
 
   // Nested object, strictly read by the returned reader (call its finish()).
   [[nodiscard]] JsonObjectReader object(const std::string& key);
@@ -74,5 +79,7 @@ class JsonObjectReader {
 };
 
 [[nodiscard]] Json to_json(const Eigen::Vector3d& v);
+// Row-major array of arrays (what JsonObjectReader::matrix reads).
+[[nodiscard]] Json matrix_to_json(const Eigen::MatrixXd& m);
 
 }  // namespace tracemet

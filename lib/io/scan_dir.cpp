@@ -24,8 +24,7 @@ Json to_json(const ScanManifest& m) {
               {"sensor",
                {{"name", m.sensor_name},
                 {"bit_depth", m.bit_depth},
-                {"roi", {{"x", m.roi.x}, {"y", m.roi.y}, {"width", m.roi.width},
-                         {"height", m.roi.height}}},
+                {"roi", roi_to_json(m.roi)},
                 {"noise", {{"read_noise_dn", m.noise.read_noise_dn},
                            {"dn_per_electron", m.noise.dn_per_electron}}}}},
               {"frame_count", m.frame_count},
@@ -34,6 +33,23 @@ Json to_json(const ScanManifest& m) {
               {"operator", m.operator_name},
               {"environment", m.environment},
               {"files", files}};
+}
+
+Json roi_to_json(const Roi& roi) {
+  return Json{{"x", roi.x}, {"y", roi.y}, {"width", roi.width}, {"height", roi.height}};
+}
+
+Roi roi_from_json(const Json& json, const std::string& where) {
+  JsonObjectReader r(json, where);
+  Roi roi;
+  roi.x = static_cast<int>(r.integer("x"));
+  roi.y = static_cast<int>(r.integer("y"));
+  roi.width = static_cast<int>(r.integer("width"));
+  roi.height = static_cast<int>(r.integer("height"));
+  if (roi.x < 0 || roi.y < 0 || roi.width <= 0 || roi.height <= 0)
+    throw InputError(where + ": offsets must be >= 0 and sizes > 0");
+  r.finish();
+  return roi;
 }
 
 ScanManifest manifest_from_json(const Json& json, const std::string& where) {
@@ -51,14 +67,7 @@ ScanManifest manifest_from_json(const Json& json, const std::string& where) {
     if (m.bit_depth != 8 && m.bit_depth != 12 && m.bit_depth != 16)
       throw InputError(s.where("bit_depth") + ": must be 8, 12 or 16, got " +
                        std::to_string(m.bit_depth));
-    auto roi = s.object("roi");
-    m.roi.x = static_cast<int>(roi.integer("x"));
-    m.roi.y = static_cast<int>(roi.integer("y"));
-    m.roi.width = static_cast<int>(roi.integer("width"));
-    m.roi.height = static_cast<int>(roi.integer("height"));
-    if (m.roi.x < 0 || m.roi.y < 0 || m.roi.width <= 0 || m.roi.height <= 0)
-      throw InputError(s.where("roi") + ": offsets must be >= 0 and sizes > 0");
-    roi.finish();
+    m.roi = roi_from_json(s.raw("roi"), s.where("roi"));
     auto noise = s.object("noise");
     m.noise.read_noise_dn = noise.number("read_noise_dn");
     m.noise.dn_per_electron = noise.number("dn_per_electron");

@@ -24,6 +24,10 @@ struct Roi {
   int width = 0, height = 0;  // px
 };
 
+// {"x", "y", "width", "height"}; the reader checks x, y >= 0 and width, height > 0.
+[[nodiscard]] Json roi_to_json(const Roi& roi);
+[[nodiscard]] Roi roi_from_json(const Json& json, const std::string& where);
+
 // Noise of the sensor in digital numbers, needed by the stripe σ estimate.
 struct SensorNoise {
   double read_noise_dn = 0.0;      // 1σ of the dark signal, DN

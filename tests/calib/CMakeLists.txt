@@ -10,4 +10,7 @@ tracemet_add_test(calib cost_test LABELS unit
 tracemet_add_test(calib target_test LABELS unit LIBS tracemet_calib)
 tracemet_add_test(calib detect_test LABELS unit
   LIBS tracemet_calib opencv_imgproc opencv_imgcodecs opencv_core)
-tracemet_add_test(calib realdata_test LABELS realdata LIBS tracemet_calib)
+tracemet_add_test(calib realdata_test LABELS realdata
+  LIBS tracemet_calib opencv_imgproc opencv_imgcodecs opencv_core)
+tracemet_add_test(calib stage_direction_test LABELS unit LIBS tracemet_calib)
+tracemet_add_test(calib laser_plane_test LABELS unit LIBS tracemet_calib)

@@ -653,6 +653,13 @@ TEST(CalibrationSetConfig, PresetsValidateRoundTripAndEqualTheShippedFiles) {
     EXPECT_EQ(read_file(path.string()), dump_json(j))
         << path << " is stale: rebuild it with tracemet_sim_write_calib_configs";
     EXPECT_NO_THROW((void)calibration_set_config_from_file(path.string()));
+    // The certificate users pass to `tracemet calibrate --target` is the preset's target.
+    const auto certificate = std::filesystem::path(TRACEMET_SOURCE_DIR) / "artefacts" /
+                             "targets" / (c.target.id + ".json");
+    ASSERT_TRUE(std::filesystem::exists(certificate)) << certificate;
+    EXPECT_EQ(dump_json(to_json(read_target_certificate(certificate.string()))),
+              dump_json(to_json(c.target)))
+        << certificate << " differs from preset " << name << "'s target";
   }
   expect_input_error([] { (void)preset_calibration_set_config("calib_fisheye"); },
                      {"calib_fisheye"});

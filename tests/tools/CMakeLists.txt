@@ -4,3 +4,6 @@ tracemet_add_test(tools cli_test LABELS integration
 add_dependencies(test_tools_cli_test tracemet)
 tracemet_add_test(tools accuracy_test LABELS accuracy TIMEOUT 1200
   LIBS tracemet_sim tracemet_triangulate tracemet_evaluate tracemet_io tracemet_core)
+tracemet_add_test(tools calibrate_test LABELS accuracy TIMEOUT 1200
+  LIBS tracemet_triangulate tracemet_io tracemet_core opencv_core)
+add_dependencies(test_tools_calibrate_test tracemet)

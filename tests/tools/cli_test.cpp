@@ -7,7 +7,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <sys/wait.h>
 
 #include "acquire/sim/sim_config.h"
 #include "core/file_util.h"
@@ -15,6 +14,7 @@
 #include "core/sha256.h"
 #include "io/scan_dir.h"
 #include "test_util.h"
+#include "tools/cli_run.h"
 
 namespace tracemet {
 namespace {
@@ -22,25 +22,10 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-struct RunResult {
-  int exit_code = -1;
-  std::string out, err;
-};
-
-fs::path tracemet_binary() {
-  return test::binary_dir() / "tools" / "tracemet";
-}
+using test::RunResult;
 
 RunResult run(const std::string& args, const fs::path& scratch) {
-  const fs::path out = scratch / "stdout.txt", err = scratch / "stderr.txt";
-  const std::string cmd = tracemet_binary().string() + " " + args + " >" + out.string() + " 2>" +
-                          err.string() + " </dev/null";
-  const int status = std::system(cmd.c_str());
-  RunResult r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = read_file(out.string());
-  r.err = read_file(err.string());
-  return r;
+  return test::run_tracemet(args, scratch);
 }
 
 // A small scan of the default sensor: 6 frames across the middle of the step master.
