@@ -4,5 +4,10 @@ add_executable(bench_stripe bench_stripe.cpp)
 target_link_libraries(bench_stripe PRIVATE tracemet_stripe tracemet_core opencv_core
   opencv_imgproc benchmark::benchmark)
 
+add_executable(bench_calibrate bench_calibrate.cpp)
+target_include_directories(bench_calibrate PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(bench_calibrate PRIVATE tracemet_sim tracemet_calib opencv_calib3d
+  opencv_core benchmark::benchmark)
+
 # `cmake --build <dir> --target bench` builds every benchmark program.
-add_custom_target(bench DEPENDS bench_stripe)
+add_custom_target(bench DEPENDS bench_stripe bench_calibrate)
