@@ -8,3 +8,5 @@ tracemet_add_test(sim telecentric_calibration_test LABELS accuracy LIBS tracemet
 tracemet_add_test(sim stage_direction_calibration_test LABELS accuracy
   LIBS tracemet_sim tracemet_calib tracemet_triangulate)
 tracemet_add_test(sim laser_plane_calibration_test LABELS accuracy LIBS tracemet_sim tracemet_calib)
+tracemet_add_test(sim calibration_coverage_test LABELS slow TIMEOUT 3000
+  LIBS tracemet_sim tracemet_calib tracemet_triangulate)
