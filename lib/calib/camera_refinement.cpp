@@ -8,6 +8,7 @@
 #include <ctime>
 #include <sstream>
 
+#include "calib/ceres_setup.h"
 #include "calib/reprojection_cost.h"
 #include "core/error.h"
 
@@ -235,15 +236,9 @@ void refine_camera_and_poses(const RefinementSetup& setup,
   }
   problem.SetManifold(cam_block, new ScaledSubsetManifold(cam_scale, setup.camera_constant));
 
-  ceres::Solver::Options solver_options;
-  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-  solver_options.max_num_iterations = setup.max_iterations;
-  solver_options.function_tolerance = setup.function_tolerance;
-  solver_options.gradient_tolerance = setup.gradient_tolerance;
-  solver_options.parameter_tolerance = setup.parameter_tolerance;
-  solver_options.num_threads = 1;  // deterministic
-  solver_options.logging_type = ceres::SILENT;
-  solver_options.minimizer_progress_to_stdout = false;
+  const ceres::Solver::Options solver_options =
+      lm_options(ceres::DENSE_SCHUR, setup.max_iterations, setup.function_tolerance,
+                 setup.gradient_tolerance, setup.parameter_tolerance);
   ceres::Solver::Summary solver_summary;
   ceres::Solve(solver_options, &problem, &solver_summary);
   CameraCalibrationSummary& summary = result->summary;

@@ -1,5 +1,6 @@
 #include "calib/reprojection_cost.h"
 
+#include "calib/ceres_setup.h"
 #include "calib/pose.h"
 
 namespace tracemet {
@@ -21,11 +22,7 @@ ReprojectionCost::ReprojectionCost(CameraModel model, int width, int height,
 bool ReprojectionCost::Evaluate(double const* const* parameters, double* residuals,
                                 double** jacobians) const {
   const int n = num_params(model_);
-  Camera camera;
-  camera.model = model_;
-  camera.width = width_;
-  camera.height = height_;
-  camera.params = Eigen::Map<const Eigen::VectorXd>(parameters[0], n);
+  const Camera camera = calib_detail::camera_from_block(model_, width_, height_, parameters[0]);
   const Vector6d pose = Eigen::Map<const Vector6d>(parameters[1]);
 
   const bool want_cam = jacobians && jacobians[0];

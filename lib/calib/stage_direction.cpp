@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "calib/camera_refinement.h"
+#include "calib/ceres_setup.h"
 #include "calib/telecentric.h"
 #include "core/error.h"
 
@@ -69,11 +70,8 @@ class StageReprojectionCost final : public ceres::CostFunction {
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
     const int n = num_params(model_);
-    Camera camera;
-    camera.model = model_;
-    camera.width = width_;
-    camera.height = height_;
-    camera.params = Eigen::Map<const Eigen::VectorXd>(parameters[0], n);
+    const Camera camera =
+        calib_detail::camera_from_block(model_, width_, height_, parameters[0]);
     const Vector6d pose = Eigen::Map<const Vector6d>(parameters[1]);
     const Eigen::Vector2d theta = Eigen::Map<const Eigen::Vector2d>(parameters[2]);
     const bool want = jacobians != nullptr;
@@ -535,15 +533,9 @@ StageDirectionResult calibrate_stage_direction(const CameraCalibrationResult& ca
     result.summary.initial_rms_px = std::sqrt(total / num_points);
   }
 
-  ceres::Solver::Options solver_options;
-  solver_options.linear_solver_type = ceres::DENSE_QR;
-  solver_options.max_num_iterations = options.max_iterations;
-  solver_options.function_tolerance = options.function_tolerance;
-  solver_options.gradient_tolerance = options.gradient_tolerance;
-  solver_options.parameter_tolerance = options.parameter_tolerance;
-  solver_options.num_threads = 1;  // deterministic
-  solver_options.logging_type = ceres::SILENT;
-  solver_options.minimizer_progress_to_stdout = false;
+  const ceres::Solver::Options solver_options = calib_detail::lm_options(
+      ceres::DENSE_QR, options.max_iterations, options.function_tolerance,
+      options.gradient_tolerance, options.parameter_tolerance);
   ceres::Solver::Summary solver_summary;
   ceres::Solve(solver_options, &problem, &solver_summary);
   StageDirectionSummary& summary = result.summary;
