@@ -37,6 +37,7 @@ set(TRACEMET_VERSION ${PROJECT_VERSION})
 
 add_subdirectory(lib/core)
 add_subdirectory(lib/geometry)
+add_subdirectory(lib/uncertainty)
 add_subdirectory(lib/camera)
 add_subdirectory(lib/io)
 add_subdirectory(lib/stripe)

@@ -8,6 +8,7 @@ PACKAGES=(
   build-essential cmake ccache pkg-config
   libeigen3-dev          # linear algebra
   libceres-dev           # non-linear least squares (calibration)
+  libboost-dev           # Boost.Math t-distribution quantiles (header-only)
   libopencv-dev          # images, filters, cv::projectPoints reference
   libcgal-dev            # AABB-tree ray casting of meshes
   nlohmann-json3-dev     # JSON
