@@ -1,17 +1,23 @@
-// Per-column argmax of the [1 2 1]/4 row-smoothed image in one row-major streaming pass.
+// Per-column argmax of the [1 2 1]/4 row-smoothed image in one pass over the pixels.
 //
 // Why this shape: the extractor must look at every pixel once, so this pass sets the speed
-// limit. It runs over rows (contiguous memory) and keeps a running max and argmax per column,
-// which the compiler vectorises (16 columns per SSE2 register for 8-bit data): the smoothing is
-// two rounding averages (pavgb), the max one pmaxub and the argmax a compare + blend. For 8-bit
-// data the argmax is kept as an 8-bit row offset within blocks of at most 255 rows, so all
-// vector lanes stay 8 bits wide; the blocks are merged per column afterwards. The rounding of
+// limit. The smoothing is two rounding averages (pavgb), the max one pmaxub and the argmax a
+// compare + blend. For 8-bit data the argmax is kept as an 8-bit row offset within blocks of
+// at most 255 rows, so all vector lanes stay 8 bits wide; the blocks are merged per column
+// afterwards. 8-bit data on x86 runs down strips of 2 vectors of columns (64 with AVX2, 32
+// with SSE2; one cache line per row with AVX2), keeping the three rows of the smoothing and the
+// running max / argmax in registers: one load per row and vector instead of the six loads and
+// two stores of a row-major pass (0.22 instead of 0.39 instructions per pixel). The rounding of
 // the averages only matters for ties, and the window iteration recentres on the centroid anyway.
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
 
 #include "stripe/stripe_internal.h"
+
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 // Compiled twice like window_centroid.cpp: the baseline ISA into stripe_detail::base, and with
 // TRACEMET_STRIPE_AVX2 into stripe_detail::avx2 (32 columns per vector instead of 16).
@@ -33,6 +39,90 @@ inline std::uint16_t avg_u16(std::uint16_t a, std::uint16_t b) {
   return static_cast<std::uint16_t>((static_cast<unsigned>(a) + b + 1u) >> 1);
 }
 
+#if defined(__SSE2__)
+// One vector of 8-bit lanes.
+#if defined(TRACEMET_STRIPE_AVX2)
+using U8v = __m256i;
+constexpr int kU8Lanes = 32;
+inline U8v load_u8(const std::uint8_t* p) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+}
+inline void store_u8(std::uint8_t* p, U8v x) {
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), x);
+}
+inline U8v avg_v(U8v a, U8v b) { return _mm256_avg_epu8(a, b); }
+inline U8v max_v(U8v a, U8v b) { return _mm256_max_epu8(a, b); }
+inline U8v eq_v(U8v a, U8v b) { return _mm256_cmpeq_epi8(a, b); }
+inline U8v select_v(U8v mask, U8v a, U8v b) { return _mm256_blendv_epi8(b, a, mask); }
+inline U8v splat_v(std::uint8_t x) { return _mm256_set1_epi8(static_cast<char>(x)); }
+inline U8v add_v(U8v a, U8v b) { return _mm256_add_epi8(a, b); }
+#else
+using U8v = __m128i;
+constexpr int kU8Lanes = 16;
+inline U8v load_u8(const std::uint8_t* p) {
+  return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+}
+inline void store_u8(std::uint8_t* p, U8v x) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), x); }
+inline U8v avg_v(U8v a, U8v b) { return _mm_avg_epu8(a, b); }
+inline U8v max_v(U8v a, U8v b) { return _mm_max_epu8(a, b); }
+inline U8v eq_v(U8v a, U8v b) { return _mm_cmpeq_epi8(a, b); }
+inline U8v select_v(U8v mask, U8v a, U8v b) {
+  return _mm_or_si128(_mm_and_si128(mask, a), _mm_andnot_si128(mask, b));
+}
+inline U8v splat_v(std::uint8_t x) { return _mm_set1_epi8(static_cast<char>(x)); }
+inline U8v add_v(U8v a, U8v b) { return _mm_add_epi8(a, b); }
+#endif
+
+// Max and argmax (row offset from `start`) of the smoothed rows start..end (inclusive, <= 255
+// rows) of the K·kU8Lanes columns from u, into m[u..] and ix[u..]. The first maximum wins:
+// a row replaces the argmax only if its value is strictly larger (max(t, m) != m).
+template <int K>
+inline void strip_u8(const PlaneView& im, int u, int start, int end, std::uint8_t* m,
+                     std::uint8_t* ix) {
+  U8v a[K], b[K], mx[K], id[K];
+  for (int k = 0; k < K; ++k) {
+    a[k] = load_u8(im.row<std::uint8_t>(start - 1) + u + k * kU8Lanes);
+    b[k] = load_u8(im.row<std::uint8_t>(start) + u + k * kU8Lanes);
+    mx[k] = splat_v(0);
+    id[k] = splat_v(0);
+  }
+  // Two rows per step, so that the three rows rotate without register copies.
+  const std::size_t step = im.step;
+  const std::uint8_t* next = im.row<std::uint8_t>(start + 1) + u;
+  U8v rr = splat_v(0);
+  const U8v one = splat_v(1), two = splat_v(2);
+  int r = start;
+  for (; r + 1 <= end; r += 2, next += 2 * step, rr = add_v(rr, two)) {
+    const U8v rr1 = add_v(rr, one);
+    for (int k = 0; k < K; ++k) {
+      const U8v c = load_u8(next + k * kU8Lanes);
+      const U8v d = load_u8(next + step + k * kU8Lanes);
+      const U8v t0 = avg_v(avg_v(a[k], c), b[k]);
+      const U8v m0 = max_v(t0, mx[k]);
+      const U8v i0 = select_v(eq_v(m0, mx[k]), id[k], rr);
+      const U8v t1 = avg_v(avg_v(b[k], d), c);
+      mx[k] = max_v(t1, m0);
+      id[k] = select_v(eq_v(mx[k], m0), i0, rr1);
+      a[k] = c;
+      b[k] = d;
+    }
+  }
+  if (r <= end) {
+    for (int k = 0; k < K; ++k) {
+      const U8v c = load_u8(next + k * kU8Lanes);
+      const U8v t = avg_v(avg_v(a[k], c), b[k]);
+      const U8v nm = max_v(t, mx[k]);
+      id[k] = select_v(eq_v(nm, mx[k]), id[k], rr);
+      mx[k] = nm;
+    }
+  }
+  for (int k = 0; k < K; ++k) {
+    store_u8(m + u + k * kU8Lanes, mx[k]);
+    store_u8(ix + u + k * kU8Lanes, id[k]);
+  }
+}
+#endif
+
 void peaks_u8(const PlaneView& im, std::vector<std::uint16_t>* peaks) {
   const int w = im.cols;
   std::vector<std::uint8_t> gmax(w, 0), bmax(w), bidx(w);
@@ -43,6 +133,23 @@ void peaks_u8(const PlaneView& im, std::vector<std::uint16_t>* peaks) {
     std::memset(bidx.data(), 0, w);
     std::uint8_t* __restrict m = bmax.data();
     std::uint8_t* __restrict ix = bidx.data();
+#if defined(__SSE2__)
+    if (w >= kU8Lanes) {
+      // Strips of two vectors, then one overlapping strip for the rest (its columns are
+      // computed twice, with the same result).
+      int u = 0;
+      for (; u + 2 * kU8Lanes <= w; u += 2 * kU8Lanes) strip_u8<2>(im, u, start, end, m, ix);
+      if (u < w) {
+        if (w >= 2 * kU8Lanes) {
+          strip_u8<2>(im, w - 2 * kU8Lanes, start, end, m, ix);
+        } else {
+          strip_u8<1>(im, 0, start, end, m, ix);
+          strip_u8<1>(im, w - kU8Lanes, start, end, m, ix);
+        }
+      }
+    } else  // narrower than one vector: the row-major loops below
+#endif
+    {
     int r = start;
     // Two rows per pass over the columns: the running max / argmax are loaded and stored once
     // per two rows (the rows are processed in order, so the first maximum still wins). GCC 12
@@ -77,6 +184,7 @@ void peaks_u8(const PlaneView& im, std::vector<std::uint16_t>* peaks) {
         m[u] = gt ? t : mm;
         ix[u] = gt ? rr : ix[u];
       }
+    }
     }
     std::uint16_t* p = peaks->data();
     for (int u = 0; u < w; ++u) {

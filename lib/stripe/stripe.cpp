@@ -188,13 +188,26 @@ double pooled_read_noise_dn(const ColumnEstimates& estimates) {
   std::nth_element(sub.begin(), sub.begin() + sub.size() / 2, sub.end());
   const double med = sub[sub.size() / 2];
   const double cut = med > 0.0 ? 4.0 * med : std::numeric_limits<double>::infinity();
-  double sum = 0.0;
+  // Four partial sums: one chain of dependent double adds over every column was most of this
+  // function's time.
+  double part[4] = {0.0, 0.0, 0.0, 0.0};
   int n = 0;
-  for (float x : d) {
-    const bool in = x <= cut;
-    sum += in ? x : 0.0f;
+  const std::size_t nd = d.size();
+  std::size_t i = 0;
+  for (; i + 4 <= nd; i += 4) {
+    for (int k = 0; k < 4; ++k) {
+      const float x = d[i + static_cast<std::size_t>(k)];
+      const bool in = x <= cut;
+      part[k] += in ? x : 0.0f;
+      n += in;
+    }
+  }
+  for (; i < nd; ++i) {
+    const bool in = d[i] <= cut;
+    part[0] += in ? d[i] : 0.0f;
     n += in;
   }
+  const double sum = (part[0] + part[1]) + (part[2] + part[3]);
   // E|x1 - x2| = 2σ/√π for independent N(·, σ²) pixels.
   return n > 0 ? std::sqrt(M_PI) / 2.0 * sum / n : 0.0;
 }
@@ -272,7 +285,7 @@ std::vector<StripePoint> run(const PlaneView& view, const Context& ctx, StripeSu
   if (rejections) rejections->assign(view.cols, StripeRejection::kNone);
 
   std::vector<StripePoint> points;
-  points.reserve(view.cols);
+  if (o.method != StripeMethod::kCentroid) points.reserve(view.cols);
   // SNR gate, σ and score of every column (stripe_internal.h). The gate: the amplitude (width
   // clamped to the accepted range) over the noise at the peak, and the windowed flux over its
   // own noise. The second rejects the single-pixel noise spikes that a narrow width would turn
@@ -301,7 +314,38 @@ std::vector<StripePoint> run(const PlaneView& view, const Context& ctx, StripeSu
   };
   int count[5] = {};  // per StripeRejection value
   static_assert(static_cast<int>(StripeRejection::kFit) == 4, "count[] covers every value");
-  for (int u = 0; u < view.cols; ++u) {
+  // The centroid path, for every column of every frame: no per-method dispatch, and each
+  // field stored straight into the output (building a StripePoint and copying it made the
+  // copy's vector loads wait on the field stores: ~20 cycles a point, a quarter of the frame).
+  if (o.method == StripeMethod::kCentroid) {
+    points.resize(static_cast<std::size_t>(view.cols));  // trimmed to the accepted ones below
+    StripePoint* out = points.data();
+    std::size_t n = 0;
+    for (int u = 0; u < view.cols; ++u) {
+      StripeRejection why = est.rejection[u];
+      if (why == StripeRejection::kNone) {
+        if (gate.pass[u]) {
+          const bool saturated = est.saturated[u] != 0;
+          StripePoint& p = out[n++];
+          p.u = static_cast<double>(u);
+          p.v = est.v[u];
+          p.sigma_px = gate.sigma_px[u];
+          p.width_px = est.width_px[u];
+          p.peak_dn = est.amplitude_dn[u];
+          p.background_dn = est.background_dn[u];
+          p.saturated = saturated;
+          p.quality = quality2(u, saturated);
+          s.saturated += saturated;
+        } else {
+          why = StripeRejection::kLowSnr;
+        }
+      }
+      ++count[static_cast<int>(why)];
+      if (rejections) (*rejections)[u] = why;
+    }
+    points.resize(n);
+  }
+  for (int u = 0; o.method != StripeMethod::kCentroid && u < view.cols; ++u) {
     StripeRejection why = est.rejection[u];
     if (why == StripeRejection::kNone && !gate.pass[u]) why = StripeRejection::kLowSnr;
     if (why == StripeRejection::kNone) {
@@ -309,11 +353,7 @@ std::vector<StripePoint> run(const PlaneView& view, const Context& ctx, StripeSu
       const double amplitude = est.amplitude_dn[u];
       StripePoint p;
       switch (o.method) {
-        case StripeMethod::kCentroid:
-          // Constructed in place: this loop runs for every column of every frame.
-          points.push_back(StripePoint{static_cast<double>(u), est.v[u], gate.sigma_px[u],
-                                       est.width_px[u], amplitude, est.background_dn[u],
-                                       saturated, quality2(u, saturated)});
+        case StripeMethod::kCentroid:  // the loop above
           break;
         case StripeMethod::kGaussFit: {
           double chi2 = 1.0;

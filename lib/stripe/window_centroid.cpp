@@ -23,7 +23,7 @@
 // keeps its own order), so a lane computes exactly what the 1-lane path computes, and the SSE2
 // and AVX2 builds agree bit for bit. The per-lane reads from the prefix sums (flank background,
 // flank noise) and the tables are gathers (vgatherdps with AVX2); per-lane scalar code is left
-// for the rare rejections and the final stores.
+// for the rare rejections (the final flags are blended and expanded from lane masks).
 // Columns whose peak is far from the block's median (noise, steep stripes) or whose window
 // outgrows the span are redone alone. The span and the first width guess come from the
 // previous block (stripes vary slowly along u), so a column's result can differ from the
@@ -263,6 +263,33 @@ inline Fv gather(const float* p, Iv idx) {
   return r;
 #endif
 }
+// Integer lane select (m ? a : b per lane).
+inline int isel(bool m, int a, int b) { return m ? a : b; }
+inline Iv isel(Iv m, Iv a, Iv b) { return (m & a) | (~m & b); }
+template <int N>
+inline ISlice<N> ibc(int x) {  // broadcast
+  if constexpr (N == 1) {
+    return x;
+  } else {
+    return Iv{} + x;
+  }
+}
+// out[l] = bit l of `bits` (0 or 1) for l < n: two table reads per 16 lanes instead of a
+// branch per lane.
+struct BitBytes {
+  std::uint8_t b[256][8];
+  constexpr BitBytes() : b{} {
+    for (int i = 0; i < 256; ++i)
+      for (int k = 0; k < 8; ++k) b[i][k] = static_cast<std::uint8_t>((i >> k) & 1);
+  }
+};
+inline void bits_to_bytes(int bits, int n, std::uint8_t* out) {
+  static constexpr BitBytes kTable;
+  int l = 0;
+  for (; l + 8 <= n; l += 8) std::memcpy(out + l, kTable.b[(bits >> l) & 0xff], 8);
+  for (; l < n; ++l) out[l] = static_cast<std::uint8_t>((bits >> l) & 1);
+}
+
 // Offsets of the lanes of slice q inside one row of a lane array (row-major, N floats a row).
 template <int N>
 inline ISlice<N> lane_offsets(int q) {
@@ -481,14 +508,26 @@ struct Workspace {
   }
 };
 
+// What run_all needs from a block (bit l = lane l), so that it has no per-lane loop over the
+// stored arrays: the lanes left for the 1-lane pass (skipped, or the span was too short), the
+// accepted lanes (rejection kNone), and over those the largest half-window and the sum of
+// w_eff in lane order.
+struct BlockStats {
+  int needs_span_bits = 0;
+  int accepted_bits = 0;
+  float max_half_window = 0.0f;
+  float sum_w_eff = 0.0f;
+};
+
 // Window centroid for the N columns u0..u0+N-1 in the row span [base, base + J) (relative
 // row j = image row base + j). `start` holds each lane's first centre (relative row) and
-// `skip` lanes that must not be processed (they are left for the 1-lane pass). Writes columns
-// u0..u0+N-1 of `out`.
+// `skip` lanes that must not be processed (they are left for the 1-lane pass); skip_bits is
+// the same as bits, and [start_lo, start_hi] the range of `start` over the other lanes (the
+// caller has them from its own pass over the peaks). Writes columns u0..u0+N-1 of `out`.
 template <typename T, int N>
-void run_block(const PlaneView& im, int u0, int base, int J, const int* start, const bool* skip,
-               float we_init, const Context& ctx, Workspace<typename Lanes<N>::V>& ws,
-               ColumnEstimates& out) {
+BlockStats run_block(const PlaneView& im, int u0, int base, int J, const int* start, const bool* skip,
+                     int skip_bits, int start_lo, int start_hi, float we_init, const Context& ctx,
+                     Workspace<typename Lanes<N>::V>& ws, ColumnEstimates& out) {
   using V = typename Lanes<N>::V;
   const int rp = ctx.prefilter_radius;
   ws.reserve(J, rp);
@@ -530,14 +569,21 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
   dprefix[0] = V{};
   S acc[Q], dacc[Q];
   for (int q = 0; q < Q; ++q) acc[q] = dacc[q] = S{};
-  for (int j = 1; j < J; ++j) {
-    raw[j] = load(j);
+  V prev = raw[0];  // row j - 1, kept in registers
+  auto extend = [&](int j, const V& cur) {
+    raw[j] = cur;
     for (int q = 0; q < Q; ++q) {
-      acc[q] += sl(raw[j - 1], q) - sl(ref, q);
+      acc[q] += sl(prev, q) - sl(ref, q);
       sl(prefix[j], q) = acc[q];
-      dacc[q] += sabs(sl(raw[j], q) - sl(raw[j - 1], q));
+      dacc[q] += sabs(sl(cur, q) - sl(prev, q));
       sl(dprefix[j], q) = dacc[q];
     }
+    prev = cur;
+  };
+  if (j_in == 0 && j_out == J) {  // the whole span inside the image: no per-row check
+    for (int j = 1; j < J; ++j) extend(j, load_row<T, N>(im.row<T>(base + j), u0));
+  } else {
+    for (int j = 1; j < J; ++j) extend(j, load(j));
   }
   for (int q = 0; q < Q; ++q) {
     sl(prefix[J], q) = acc[q] + (sl(raw[J - 1], q) - sl(ref, q));
@@ -577,8 +623,14 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
     static_assert(sizeof(bool) == 1, "skip[] is copied as bytes");
     std::memcpy(out.needs_span.data() + u0, skip, N);
     std::memset(out.flank_valid.data() + u0, 0, N);
-    bool any_skip = false;
-    for (int l = 0; l < N; ++l) any_skip |= skip[l];
+    bool any_skip;
+    if constexpr (N == kLanes) {
+      std::uint64_t w[2];
+      std::memcpy(w, skip, sizeof(w));
+      any_skip = (w[0] | w[1]) != 0;
+    } else {
+      any_skip = skip[0];
+    }
     for (int q = 0; q < Q; ++q) {
       sl(c, q) = to_float(load_ints<N>(start + q * (N == 1 ? 1 : kVecLanes)));
       sl(we, q) = sbc<S>(we_init);
@@ -601,12 +653,7 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
   // ~ε·|c0 − c*| (ε = (κ_true − κ)/(1 − κ), see kCentreTolPx), so most lanes converge in the
   // first window instead of the second.
   {
-    int s_lo = J, s_hi = -1;
-    for (int l = 0; l < N; ++l) {
-      if (skip[l]) continue;
-      s_lo = std::min(s_lo, start[l]);
-      s_hi = std::max(s_hi, start[l]);
-    }
+    const int s_lo = start_lo, s_hi = start_hi;
     if (s_hi >= s_lo) {
       ensure_filtered(s_lo - 1, s_hi + 1);
       const float* filt_f = reinterpret_cast<const float*>(filt);
@@ -624,6 +671,8 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
       }
     }
   }
+  BlockStats stats;
+  stats.needs_span_bits = skip_bits;
   // Rejections found by the vector code (bit l = lane l): rare, handled per lane.
   auto reject = [&](int bits, StripeRejection why) {
     for (int l = 0; bits != 0; ++l, bits >>= 1) {
@@ -661,6 +710,7 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
     }
     if (border_bits) reject(border_bits, StripeRejection::kBorder);
     if (span_bits) reject(span_bits, StripeRejection::kNone);
+    stats.needs_span_bits |= span_bits;
 
     // Background of each lane from the prefix sums (four gathers; lanes without a window read
     // row `flank`, inside the span), and the union / common interior of the windows' rows.
@@ -782,7 +832,7 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
     ulo_f = std::min(ulo_f, hmin(msel(conv[q], sl(llo, q), sbc<S>(kNoRow))));
     uhi_f = std::max(uhi_f, hmax(msel(conv[q], sl(lhi, q), sbc<S>(-kNoRow))));
   }
-  if (uhi_f < ulo_f) return;
+  if (uhi_f < ulo_f) return stats;
   const int ulo = static_cast<int>(ulo_f), uhi = static_cast<int>(uhi_f);
   const V vc = lc, vb = lb;
   V rmax{};  // largest raw value inside each window (saturation)
@@ -869,27 +919,45 @@ void run_block(const PlaneView& im, int u0, int base, int J, const int* start, c
     store_rows(sl(llo, q), base, out.lo.data() + u);
     store_rows(sl(lhi, q), base, out.hi.data() + u);
   }
+  // The per-lane results without a branch per lane: the rejection of a converged lane is
+  // kWidth or kNone, the others keep what the iteration stored; saturated and flank_valid as
+  // bytes from the lane bits.
   int sat_bits = 0, width_bits = 0;
+  constexpr int kStep = N == 1 ? 1 : kVecLanes;
+  static_assert(sizeof(StripeRejection) == sizeof(int), "rejections are blended as ints");
+  int* rejection = reinterpret_cast<int*>(out.rejection.data() + u0);
   for (int q = 0; q < Q; ++q) {
-    sat_bits |= mbits(sl(rmax, q) >= sbc<S>(sat)) << (kVecLanes * q);
-    width_bits |= mbits(mor(sl(vwidth, q) < sbc<S>(wmin_f), sl(vwidth, q) > sbc<S>(wmax_f)))
-                  << (kVecLanes * q);
+    const M sat_q = sl(rmax, q) >= sbc<S>(sat);
+    const M width_q = mor(sl(vwidth, q) < sbc<S>(wmin_f), sl(vwidth, q) > sbc<S>(wmax_f));
+    sat_bits |= mbits(sat_q) << (kVecLanes * q);
+    width_bits |= mbits(width_q) << (kVecLanes * q);
+    const ISlice<N> final_why = isel(width_q, ibc<N>(static_cast<int>(StripeRejection::kWidth)),
+                                     ibc<N>(static_cast<int>(StripeRejection::kNone)));
+    const ISlice<N> old = load_ints<N>(rejection + q * kStep);
+    const ISlice<N> why = isel(conv[q], final_why, old);
+    std::memcpy(rejection + q * kStep, &why, sizeof(why));
   }
-  for (int l = 0; l < N; ++l) {
-    if (!((conv_bits >> l) & 1)) continue;
-    const int u = u0 + l;
-    out.saturated[u] = static_cast<std::uint8_t>((sat_bits >> l) & 1);
-    out.flank_valid[u] = 1;
-    out.rejection[u] = (width_bits >> l) & 1 ? StripeRejection::kWidth : StripeRejection::kNone;
+  bits_to_bytes(sat_bits & conv_bits, N, out.saturated.data() + u0);
+  bits_to_bytes(conv_bits, N, out.flank_valid.data() + u0);
+  stats.accepted_bits = conv_bits & ~width_bits & ((1 << N) - 1);
+  float lw_lanes[N], lh_lanes[N];
+  to_lanes(lw, lw_lanes);
+  to_lanes(lh, lh_lanes);
+  for (int l = 0; l < N; ++l) {  // lane order, as the 1-lane pass would add them
+    const bool ok = (stats.accepted_bits >> l) & 1;
+    stats.sum_w_eff += ok ? lw_lanes[l] : 0.0f;
+    stats.max_half_window = std::max(stats.max_half_window, ok ? lh_lanes[l] : 0.0f);
   }
+  return stats;
 }
 
 template <typename T>
 void run_all(const PlaneView& im, const std::vector<std::uint16_t>& peaks, const Context& ctx,
              ColumnEstimates* out) {
   out->resize(im.cols);  // every column is (re)initialised by run_block
-  Workspace<typename Lanes<kLanes>::V> ws16;
-  Workspace<float> ws1;
+  // Per-thread scratch reused across frames (allocating and zeroing it cost ~2 % of a frame).
+  thread_local Workspace<typename Lanes<kLanes>::V> ws16;
+  thread_local Workspace<float> ws1;
   const int margin = std::max(ctx.prefilter_radius, ctx.flank);
   const float kw = ctx.half_widths;
   // Rows each side of a peak: the window (with 15 % room for width growth), one row of centre
@@ -912,33 +980,29 @@ void run_all(const PlaneView& im, const std::vector<std::uint16_t>& peaks, const
     std::sort(m5, m5 + 5);
     const int med = m5[2];
     bool skip[kLanes];
-    int pmin = med, pmax = med;
-    for (int l = 0; l < kLanes; ++l) {
-      skip[l] = std::abs(static_cast<int>(p[l]) - med) > kMaxPeakSpread;
-      if (!skip[l]) {
-        pmin = std::min(pmin, static_cast<int>(p[l]));
-        pmax = std::max(pmax, static_cast<int>(p[l]));
-      }
+    int pmin = med, pmax = med, skip_bits = 0;
+    for (int l = 0; l < kLanes; ++l) {  // branch-free: vectorised
+      const int pl = p[l];
+      const bool far = std::abs(pl - med) > kMaxPeakSpread;
+      skip[l] = far;
+      skip_bits |= static_cast<int>(far) << l;
+      pmin = std::min(pmin, far ? med : pl);
+      pmax = std::max(pmax, far ? med : pl);
     }
     const int base = pmin - span;
     int start[kLanes];
     for (int l = 0; l < kLanes; ++l) start[l] = static_cast<int>(p[l]) - base;
-    run_block<T, kLanes>(im, u0, base, pmax - pmin + 2 * span + 1, start, skip, we_init, ctx,
-                         ws16, *out);
+    // The median lane is never skipped, so [pmin, pmax] is the range of the others' peaks.
+    const BlockStats st =
+        run_block<T, kLanes>(im, u0, base, pmax - pmin + 2 * span + 1, start, skip, skip_bits,
+                             pmin - base, pmax - base, we_init, ctx, ws16, *out);
+    for (int bits = st.needs_span_bits, l = 0; bits != 0; ++l, bits >>= 1)
+      if (bits & 1) redo.push_back(u0 + l);
     // The next block starts from this block's mean width and spans its largest window.
-    float hmax = 0.0f, wsum = 0.0f;
-    int n = 0;
-    for (int l = 0; l < kLanes; ++l) {
-      const int u = u0 + l;
-      if (out->needs_span[u]) redo.push_back(u);
-      if (out->rejection[u] == StripeRejection::kNone) {
-        hmax = std::max(hmax, out->half_window[u]);
-        wsum += out->w_eff[u];
-        ++n;
-      }
-    }
-    if (n > 0) we_init = wsum / static_cast<float>(n);
-    span = std::min(std::max(span_min, span_for(std::max(hmax, kw * we_init))), span_max);
+    const int n = __builtin_popcount(static_cast<unsigned>(st.accepted_bits));
+    if (n > 0) we_init = st.sum_w_eff / static_cast<float>(n);
+    span = std::min(std::max(span_min, span_for(std::max(st.max_half_window, kw * we_init))),
+                    span_max);
   }
   for (int u = u0; u < im.cols; ++u) redo.push_back(u);
   for (int u : redo) {
@@ -947,8 +1011,8 @@ void run_all(const PlaneView& im, const std::vector<std::uint16_t>& peaks, const
     const bool skip = false;
     for (int sp : {span, span_max}) {
       const int start = sp;
-      run_block<T, 1>(im, u, static_cast<int>(peaks[u]) - sp, 2 * sp + 1, &start, &skip,
-                      we_default, ctx, ws1, *out);
+      (void)run_block<T, 1>(im, u, static_cast<int>(peaks[u]) - sp, 2 * sp + 1, &start, &skip,
+                            0, start, start, we_default, ctx, ws1, *out);
       if (!out->needs_span[u]) break;
     }
     if (out->needs_span[u]) {

@@ -130,9 +130,13 @@ TEST(StripeImage, SaturationLevelFollowsTheBitDepth) {
 // 255-row block, 16-bit, float; random data with ties).
 TEST(StripePeakSearch, MatchesReference) {
   Rng rng(test::seed_from_test_name());
-  for (int type : {CV_8UC1, CV_16UC1, CV_32FC1}) {
+  // Widths: narrower than one vector (row-major path), one vector to two (two overlapping
+  // one-vector strips), and wider with a remainder (overlapping last strip), for both the
+  // 16-lane SSE2 and the 32-lane AVX2 strips of the 8-bit kernel; rows cross the 255-row blocks.
+  for (int type : {CV_8UC1, CV_16UC1, CV_32FC1})
+  for (int cols : {7, 16, 37, 63, 64, 100, 131}) {
     for (int rows : {3, 17, 300, 600}) {
-      cv::Mat img(rows, 37, type);
+      cv::Mat img(rows, cols, type);
       for (int r = 0; r < rows; ++r)
         for (int c = 0; c < img.cols; ++c) {
           const double x = std::floor(rng.uniform() * 8.0) * 30.0;  // coarse: many ties
@@ -147,7 +151,7 @@ TEST(StripePeakSearch, MatchesReference) {
         if (!stripe_detail::isa_available(isa)) continue;
         std::vector<std::uint16_t> fast;
         stripe_detail::find_peak_rows(v, &fast, isa);
-        EXPECT_EQ(fast, ref) << "type " << type << " rows " << rows;
+        EXPECT_EQ(fast, ref) << "type " << type << " rows " << rows << " cols " << cols;
       }
     }
   }
