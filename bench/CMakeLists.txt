@@ -9,5 +9,10 @@ target_include_directories(bench_calibrate PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_calibrate PRIVATE tracemet_sim tracemet_calib opencv_calib3d
   opencv_core benchmark::benchmark)
 
+add_executable(bench_point_uncertainty bench_point_uncertainty.cpp)
+target_include_directories(bench_point_uncertainty PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(bench_point_uncertainty PRIVATE tracemet_sim tracemet_triangulate
+  tracemet_uncertainty benchmark::benchmark)
+
 # `cmake --build <dir> --target bench` builds every benchmark program.
-add_custom_target(bench DEPENDS bench_stripe bench_calibrate)
+add_custom_target(bench DEPENDS bench_stripe bench_calibrate bench_point_uncertainty)

@@ -17,7 +17,9 @@ namespace fs = std::filesystem;
 
 int run_reconstruct(const std::vector<std::string>& args) {
   const ParsedArgs a =
-      parse_args("reconstruct", args, {"--calib", "--out", "--extractor", "--summary", "--threads"});
+      parse_args("reconstruct", args,
+                 {"--calib", "--out", "--extractor", "--summary", "--threads", "--stage-u-mm"},
+                 {"--no-covariance", "--total-covariance"});
   if (a.positional.size() != 1)
     throw UsageError("reconstruct: expected one SCAN_DIR argument, got " +
                      std::to_string(a.positional.size()));
@@ -37,6 +39,13 @@ int run_reconstruct(const std::vector<std::string>& args) {
   if (auto e = a.get("--extractor")) options.stripe.method = stripe_method_from_string(*e);
   if (auto t = a.get("--threads"))
     options.max_threads = static_cast<int>(parse_unsigned("reconstruct", "--threads", *t));
+  // Per-point covariance (PLY cxx..czz): on unless --no-covariance; u_d from --stage-u-mm.
+  options.point_covariance = a.flags.count("--no-covariance") == 0;
+  options.total_covariance = a.flags.count("--total-covariance") > 0;
+  if (options.total_covariance && !options.point_covariance)
+    throw UsageError("reconstruct: --total-covariance and --no-covariance exclude each other");
+  if (auto u = a.get("--stage-u-mm"))
+    options.stage_position_u_mm = parse_number("reconstruct", "--stage-u-mm", *u, 0.0, 1.0);
 
   const SheetOfLightSensor sensor = read_sensor_calibration(calib_path);
   const ScanDirectory scan(scan_dir);
@@ -53,7 +62,10 @@ int run_reconstruct(const std::vector<std::string>& args) {
   summary_json["cloud"] = out.string();
   summary_json["options"] = {{"stripe", to_json(options.stripe)},
                              {"noise_from_manifest", options.noise_from_manifest},
-                             {"min_ray_plane_cos", options.triangulation.min_ray_plane_cos}};
+                             {"min_ray_plane_cos", options.triangulation.min_ray_plane_cos},
+                             {"point_covariance", options.point_covariance},
+                             {"total_covariance", options.total_covariance},
+                             {"stage_position_u_mm", options.stage_position_u_mm}};
   // Both outputs are written completely before either is renamed into place.
   write_files_atomic(
       {{summary_path.string(), dump_json(summary_json)},

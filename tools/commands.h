@@ -12,5 +12,6 @@ int run_simulate(const std::vector<std::string>& args);
 int run_reconstruct(const std::vector<std::string>& args);
 int run_steps(const std::vector<std::string>& args);
 int run_calibrate(const std::vector<std::string>& args);
+int run_budget(const std::vector<std::string>& args);
 
 }  // namespace tracemet::cli

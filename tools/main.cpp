@@ -36,13 +36,20 @@ const std::vector<Command>& commands() {
        tracemet::cli::run_calibrate},
       {"reconstruct", "reconstruct SCAN_DIR --calib CALIB.json --out CLOUD.ply\n"
                       "      [--extractor centroid|gauss|steger] [--summary SUMMARY.json] [--threads N]\n"
-                      "      stripe extraction + triangulation + mosaic; CALIB may be a\n"
-                      "      simulator truth.json; the summary defaults to CLOUD.json",
+                      "      [--stage-u-mm U] [--no-covariance | --total-covariance]\n"
+                      "      stripe extraction + triangulation + mosaic, per-point covariance;\n"
+                      "      CALIB may be a simulator truth.json; the summary defaults to CLOUD.json",
        tracemet::cli::run_reconstruct},
       {"steps", "steps CLOUD.ply [--truth TRUTH.json] [--out RESULT.json] [--edge-margin-mm X]\n"
                 "      step heights of a step master from its cloud; with --truth, the\n"
                 "      deviations from the simulated truth",
        tracemet::cli::run_steps},
+      {"budget", "budget MODEL.json [--coverage P] [--second-order] [--mc N|adaptive [--seed S]]\n"
+                 "      [--out BUDGET.json]\n"
+                 "      GUM uncertainty budget of a measurement model file (inputs, correlations,\n"
+                 "      expressions; docs/formats.md); --mc adds the JCGM 101 Monte Carlo result\n"
+                 "      and the validation of the GUM result",
+       tracemet::cli::run_budget},
   };
   return table;
 }

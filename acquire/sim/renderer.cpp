@@ -33,6 +33,11 @@ std::uint64_t frame_seed(std::uint64_t scan_seed, int frame) {
                     (0xD1B54A32D192ED03ull * (static_cast<std::uint64_t>(frame) + 1)));
 }
 
+std::uint64_t stage_noise_seed(std::uint64_t scan_seed) {
+  // frame_seed uses the multipliers (frame + 1) >= 1; index 0 is free for the stage stream.
+  return splitmix64(splitmix64(scan_seed) ^ 0x5354414745ull);
+}
+
 FrameRenderer::FrameRenderer(const SimConfig& config, const Artefact& artefact)
     : config_(config), artefact_(artefact) {
   config_.validate();

@@ -109,5 +109,8 @@ class FrameRenderer {
 // Seed of frame `frame` of a scan with seed `scan_seed` (splitmix64 mixing), so frames can be
 // rendered in any order or in parallel with identical results.
 [[nodiscard]] std::uint64_t frame_seed(std::uint64_t scan_seed, int frame);
+// Seed of the stage reading errors of a scan (StageConfig::position_noise_mm): a stream apart
+// from every frame's, so that switching the stage noise on does not change the pixel noise.
+[[nodiscard]] std::uint64_t stage_noise_seed(std::uint64_t scan_seed);
 
 }  // namespace tracemet::sim

@@ -109,6 +109,8 @@ void SimConfig::validate(const std::string& where) const {
   require(std::isfinite(stage.auto_margin_mm), at(where, "stage.auto_margin_mm"), "must be finite");
   require(std::isfinite(stage.frame_interval_s) && stage.frame_interval_s >= 0.0,
           at(where, "stage.frame_interval_s"), "must be >= 0");
+  require(std::isfinite(stage.position_noise_mm) && stage.position_noise_mm >= 0.0,
+          at(where, "stage.position_noise_mm"), "must be finite and >= 0 (1 sigma, mm)");
 
   const Eigen::Matrix3d r = cam_from_artefact.linear();
   require(r.allFinite() &&
@@ -155,6 +157,8 @@ Json to_json(const SimConfig& c) {
   } else {
     stage["auto_margin_mm"] = c.stage.auto_margin_mm;
   }
+  // Optional member: absent when 0, so configs without stage noise stay byte-identical.
+  if (c.stage.position_noise_mm != 0.0) stage["position_noise_mm"] = c.stage.position_noise_mm;
   return {{"schema", kSchema},
           {"sensor_name", c.sensor_name},
           {"camera", to_json(c.camera)},
@@ -231,6 +235,7 @@ SimConfig sim_config_from_json(const Json& json, const std::string& where) {
     c.stage.pitch_mm = o.number("pitch_mm");
     c.stage.frames = static_cast<int>(o.integer("frames"));
     c.stage.frame_interval_s = o.number("frame_interval_s");
+    c.stage.position_noise_mm = o.number_or("position_noise_mm", 0.0);
     if (c.stage.frames > 0) {
       c.stage.start_mm = o.number("start_mm");
       if (o.has("auto_margin_mm"))

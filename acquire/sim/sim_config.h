@@ -19,7 +19,8 @@
 //                   "shot_noise": bool, "noise": bool},
 //    "laser": {"plane": {"normal": [3], "d_mm"}, "direction": [3], "line_width_mm"},
 //    "stage": {"direction": [3], "pitch_mm", "frames", "frame_interval_s",
-//              "start_mm" (only when frames > 0), "auto_margin_mm" (only when frames == 0)},
+//              "start_mm" (only when frames > 0), "auto_margin_mm" (only when frames == 0),
+//              "position_noise_mm" (optional, default 0; written only when > 0)},
 //    "artefact": {artefact JSON, acquire/sim/artefact.h},
 //    "cam_from_artefact": {"rotation": [[3],[3],[3]] (row-major), "translation_mm": [3]},
 //    "sampling": {"subsamples_u", "subsamples_v", "band_widths"},
@@ -80,6 +81,12 @@ struct StageConfig {
   // keeps the scan inside it (a step master's first and last levels are its margins).
   double auto_margin_mm = 0.0;
   double frame_interval_s = 0.01;  // time between frames for stage.csv, >= 0
+  // 1σ of the stage reading error, mm, >= 0. stage.csv logs the planned reading d_i
+  // (ScanPlan); the part is really at d_i + ε_i, ε_i ~ N(0, σ²) independent per frame, drawn
+  // from their own stream (Rng(stage_noise_seed(seed))), and the frame is rendered there.
+  // truth.json then lists the true positions ("stage": {"true_positions_mm"}). 0 (default):
+  // exact readings, and every output is byte-identical to a simulator without this option.
+  double position_noise_mm = 0.0;
 };
 
 struct SamplingConfig {

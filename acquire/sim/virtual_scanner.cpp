@@ -127,7 +127,19 @@ SimSummary simulate_scan(const SimConfig& config, std::uint64_t seed,
   summary.out_dir = out_dir.string();
   summary.seed = seed;
   summary.plan = plan_scan(config, *artefact);
-  const Json truth = sim_truth_json(config, *artefact, seed);
+  Json truth = sim_truth_json(config, *artefact, seed);
+  // The part's true stage positions: the planned (logged) readings plus the reading error.
+  const int n = summary.plan.frames;
+  std::vector<double> true_position_mm(n);
+  for (int i = 0; i < n; ++i) true_position_mm[i] = summary.plan.position_mm(i);
+  if (config.stage.position_noise_mm > 0) {
+    Rng stage_rng(stage_noise_seed(seed));
+    for (int i = 0; i < n; ++i)
+      true_position_mm[i] += config.stage.position_noise_mm * stage_rng.normal();
+    truth["stage"] = {{"true_positions_mm", true_position_mm},
+                      {"note", "stage.csv logs the planned readings; frame i was rendered at "
+                               "true_positions_mm[i]"}};
+  }
   summary.calibration_id = truth["calibration"]["id"].get<std::string>();
 
   const PhotometryConfig& p = config.photometry;
@@ -150,7 +162,6 @@ SimSummary simulate_scan(const SimConfig& config, std::uint64_t seed,
   stage.reserve(summary.plan.frames);
 
   tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
-  const int n = summary.plan.frames;
   for (int begin = 0; begin < n; begin += options.frames_per_batch) {
     const int end = std::min(n, begin + options.frames_per_batch);
     std::vector<RenderedFrame> batch(end - begin);
@@ -158,7 +169,7 @@ SimSummary simulate_scan(const SimConfig& config, std::uint64_t seed,
       tbb::parallel_for(tbb::blocked_range<int>(begin, end), [&](const tbb::blocked_range<int>& r) {
         for (int i = r.begin(); i != r.end(); ++i) {
           Rng rng(frame_seed(seed, i));
-          batch[i - begin] = renderer.render(summary.plan.position_mm(i), rng);
+          batch[i - begin] = renderer.render(true_position_mm[i], rng);
         }
       });
     });

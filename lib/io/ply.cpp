@@ -55,6 +55,8 @@ double read_binary_scalar(const char* p, const std::string& t) {
   return get(double{});
 }
 
+const char* const kCovarianceNames[6] = {"cxx", "cxy", "cxz", "cyy", "cyz", "czz"};
+
 }  // namespace
 
 std::string encode_ply(const PointCloud& cloud, const std::vector<std::string>& comments) {
@@ -67,9 +69,16 @@ std::string encode_ply(const PointCloud& cloud, const std::vector<std::string>& 
          << "property double x\nproperty double y\nproperty double z\n";
   if (extras)
     header << "property int frame\nproperty float u\nproperty float v\nproperty float sigma_px\n";
+  const bool covariance = cloud.has_covariance();
+  const bool total = cloud.has_total_covariance();
+  if (covariance)
+    for (const char* n : kCovarianceNames) header << "property float " << n << "\n";
+  if (total)
+    for (const char* n : kCovarianceNames) header << "property float " << n << "_total\n";
   header << "end_header\n";
   std::string out = header.str();
-  out.reserve(out.size() + cloud.size() * (extras ? 40 : 24));
+  out.reserve(out.size() + cloud.size() * (24 + (extras ? 16 : 0) + (covariance ? 24 : 0) +
+                                           (total ? 24 : 0)));
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     append_le(out, cloud.xyz[i].x());
     append_le(out, cloud.xyz[i].y());
@@ -80,6 +89,10 @@ std::string encode_ply(const PointCloud& cloud, const std::vector<std::string>& 
       append_le(out, cloud.v[i]);
       append_le(out, cloud.sigma_px[i]);
     }
+    if (covariance)
+      for (float c : cloud.covariance_mm2[i]) append_le(out, c);
+    if (total)
+      for (float c : cloud.total_covariance_mm2[i]) append_le(out, c);
   }
   return out;
 }
@@ -157,6 +170,7 @@ PointCloud read_ply(const std::string& path) {
   for (const Element& e : elements) {
     const bool is_vertex = e.name == "vertex";
     int ix = -1, iy = -1, iz = -1, iframe = -1, iu = -1, iv = -1, isig = -1;
+    int icov[6] = {-1, -1, -1, -1, -1, -1}, itotal[6] = {-1, -1, -1, -1, -1, -1};
     for (int k = 0; k < static_cast<int>(e.properties.size()); ++k) {
       const auto& n = e.properties[k].name;
       if (n == "x") ix = k;
@@ -166,6 +180,10 @@ PointCloud read_ply(const std::string& path) {
       if (n == "u") iu = k;
       if (n == "v") iv = k;
       if (n == "sigma_px") isig = k;
+      for (int t = 0; t < 6; ++t) {
+        if (n == kCovarianceNames[t]) icov[t] = k;
+        if (n == std::string(kCovarianceNames[t]) + "_total") itotal[t] = k;
+      }
     }
     // Never trust a header count: each record needs at least its fixed-size bytes (binary) or
     // two characters per property (ASCII), so a count the file cannot hold is an error before
@@ -191,6 +209,13 @@ PointCloud read_ply(const std::string& path) {
         cloud.v.resize(e.count);
         cloud.sigma_px.resize(e.count);
       }
+      auto all_present = [](const int* idx) {
+        for (int t = 0; t < 6; ++t)
+          if (idx[t] < 0) return false;
+        return true;
+      };
+      if (all_present(icov)) cloud.covariance_mm2.resize(e.count);
+      if (all_present(itotal)) cloud.total_covariance_mm2.resize(e.count);
     }
     std::vector<double> values(e.properties.size());
     for (std::size_t i = 0; i < e.count; ++i) {
@@ -241,6 +266,19 @@ PointCloud read_ply(const std::string& path) {
           cloud.v[i] = static_cast<float>(values[iv]);
           cloud.sigma_px[i] = static_cast<float>(values[isig]);
         }
+        // Covariance terms: finite, variances (xx, yy, zz = terms 0, 3, 5) non-negative.
+        auto read_covariance = [&](const int* idx, std::array<float, 6>& out, const char* which) {
+          for (int t = 0; t < 6; ++t) {
+            out[t] = static_cast<float>(values[idx[t]]);
+            if (!std::isfinite(out[t]) || ((t == 0 || t == 3 || t == 5) && out[t] < 0))
+              throw InputError(where + ": " + which + " term " + kCovarianceNames[t] +
+                               " is not finite or a negative variance");
+          }
+        };
+        if (!cloud.covariance_mm2.empty())
+          read_covariance(icov, cloud.covariance_mm2[i], "covariance");
+        if (!cloud.total_covariance_mm2.empty())
+          read_covariance(itotal, cloud.total_covariance_mm2[i], "total covariance");
       }
     }
   }

@@ -1,6 +1,9 @@
 // PLY point clouds. Written as binary little-endian with
 //   double x, y, z (mm); int frame; float u, v, sigma_px  (extras when the cloud has them)
-// and comment lines naming the producer. The reader accepts ASCII and binary little-endian
+//   float cxx, cxy, cxz, cyy, cyz, czz (mm², the per-point random covariance, if present)
+//   float cxx_total, ..., czz_total     (mm², the total covariance, if present)
+// and comment lines naming the producer. Clouds without the covariance terms (older files)
+// read as before; the terms are read when all six of a group are present. The reader accepts ASCII and binary little-endian
 // files with vertex x, y, z of any PLY scalar type and skips other elements
 // and properties it does not know (e.g. range_grid of the Stanford scans), tolerating CRLF.
 #pragma once

@@ -4,7 +4,11 @@ find_package(TBB REQUIRED CONFIG)
 add_library(tracemet_sensor sensor.cpp)
 target_link_libraries(tracemet_sensor PUBLIC tracemet_camera tracemet_geometry tracemet_core)
 
-add_library(tracemet_triangulate triangulate.cpp reconstruct.cpp)
+# point_model.cpp instantiates the GUM engine's Jets (lib/uncertainty, PUBLIC: point_model.h
+# returns uncertainty::Model).
+add_library(tracemet_triangulate triangulate.cpp reconstruct.cpp point_uncertainty.cpp
+  point_model.cpp)
 target_link_libraries(tracemet_triangulate
-  PUBLIC tracemet_sensor tracemet_stripe tracemet_io tracemet_camera tracemet_geometry tracemet_core
+  PUBLIC tracemet_sensor tracemet_stripe tracemet_io tracemet_uncertainty tracemet_camera
+         tracemet_geometry tracemet_core
   PRIVATE TBB::tbb)

@@ -3,11 +3,14 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <exception>
 
 #include "core/error.h"
+#include "triangulate/point_uncertainty.h"
 
 namespace tracemet {
 
@@ -15,6 +18,10 @@ void ReconstructOptions::validate() const {
   stripe.validate();
   triangulation.validate();
   require(max_threads >= 0, "reconstruct options", "max_threads must be >= 0");
+  require(std::isfinite(stage_position_u_mm) && stage_position_u_mm >= 0, "reconstruct options",
+          "stage_position_u_mm must be finite and >= 0 (1 sigma, mm)");
+  require(!total_covariance || point_covariance, "reconstruct options",
+          "total_covariance needs point_covariance");
 }
 
 Json to_json(const ReconstructSummary& s) {
@@ -30,7 +37,11 @@ Json to_json(const ReconstructSummary& s) {
           {"points", s.points},
           {"rejected_triangulation", s.rejected_triangulation},
           {"saturated_points", s.saturated_points},
-          {"median_sigma_px", s.median_sigma_px}};
+          {"median_sigma_px", s.median_sigma_px},
+          {"point_covariance", s.point_covariance},
+          {"total_covariance", s.total_covariance},
+          {"stage_position_u_mm", s.stage_position_u_mm},
+          {"median_point_sigma_mm", s.median_point_sigma_mm}};
 }
 
 namespace {
@@ -38,6 +49,7 @@ namespace {
 struct FrameResult {
   std::vector<Eigen::Vector3d> xyz;
   std::vector<float> u, v, sigma_px;
+  std::vector<std::array<float, 6>> covariance, total_covariance;
   long long columns = 0;
   long long stripe_points = 0;
   long long rejected = 0;
@@ -65,6 +77,9 @@ PointCloud reconstruct_scan(const ScanDirectory& scan, const SheetOfLightSensor&
     stripe.noise.dn_per_electron = m.noise.dn_per_electron;
   }
   stripe.validate();
+  if (options.total_covariance && sensor.covariance.size() == 0)
+    throw InputError("reconstruct: total_covariance needs a calibration with a covariance; "
+                     "calibration '" + sensor.id + "' has none (a simulator truth?)");
 
   const int n = scan.frame_count();
   std::vector<FrameResult> results(n);
@@ -86,6 +101,24 @@ PointCloud reconstruct_scan(const ScanDirectory& scan, const SheetOfLightSensor&
         if (!p_cam) {
           ++r.rejected;
           continue;
+        }
+        if (options.point_covariance) {
+          Eigen::Matrix3d random;
+          if (!random_point_covariance_at(sensor, *p_cam, sp.sigma_px, options.stage_position_u_mm,
+                                          &random)) {
+            ++r.rejected;  // the ray lies (numerically) in the laser plane
+            continue;
+          }
+          if (options.total_covariance) {
+            const auto j = point_jacobian_at(sensor, *p_cam, d, true);
+            if (!j) {
+              ++r.rejected;
+              continue;
+            }
+            r.total_covariance.push_back(pack_covariance(
+                random + j->d_p_d_sensor * sensor.covariance * j->d_p_d_sensor.transpose()));
+          }
+          r.covariance.push_back(pack_covariance(random));
         }
         r.saturated += sp.saturated;
         r.xyz.push_back(scan_from_cam_at(sensor, *p_cam, d));
@@ -118,6 +151,8 @@ PointCloud reconstruct_scan(const ScanDirectory& scan, const SheetOfLightSensor&
   cloud.u.reserve(total);
   cloud.v.reserve(total);
   cloud.sigma_px.reserve(total);
+  if (options.point_covariance) cloud.covariance_mm2.reserve(total);
+  if (options.total_covariance) cloud.total_covariance_mm2.reserve(total);
   for (int i = 0; i < n; ++i) {
     const FrameResult& r = results[i];
     s.columns_searched += r.columns;
@@ -130,12 +165,26 @@ PointCloud reconstruct_scan(const ScanDirectory& scan, const SheetOfLightSensor&
     cloud.u.insert(cloud.u.end(), r.u.begin(), r.u.end());
     cloud.v.insert(cloud.v.end(), r.v.begin(), r.v.end());
     cloud.sigma_px.insert(cloud.sigma_px.end(), r.sigma_px.begin(), r.sigma_px.end());
+    cloud.covariance_mm2.insert(cloud.covariance_mm2.end(), r.covariance.begin(),
+                                r.covariance.end());
+    cloud.total_covariance_mm2.insert(cloud.total_covariance_mm2.end(),
+                                      r.total_covariance.begin(), r.total_covariance.end());
   }
   s.points = static_cast<long long>(cloud.size());
   if (!cloud.sigma_px.empty()) {
     std::vector<float> sig = cloud.sigma_px;
     std::nth_element(sig.begin(), sig.begin() + sig.size() / 2, sig.end());
     s.median_sigma_px = sig[sig.size() / 2];
+  }
+  s.point_covariance = options.point_covariance;
+  s.total_covariance = options.total_covariance;
+  s.stage_position_u_mm = options.stage_position_u_mm;
+  if (!cloud.covariance_mm2.empty()) {
+    std::vector<double> sig;
+    sig.reserve(cloud.covariance_mm2.size());
+    for (const auto& c : cloud.covariance_mm2) sig.push_back(std::sqrt(c[0] + c[3] + c[5]));
+    std::nth_element(sig.begin(), sig.begin() + sig.size() / 2, sig.end());
+    s.median_point_sigma_mm = sig[sig.size() / 2];
   }
   s.status = "ok";
   if (summary) *summary = s;

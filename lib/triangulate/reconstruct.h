@@ -20,6 +20,15 @@ struct ReconstructOptions {
   bool noise_from_manifest = true;    // use scan.json sensor.noise for the stripe σ
   TriangulationOptions triangulation;
   int max_threads = 0;                // 0 = all cores
+  // Per-point covariance (triangulate/point_uncertainty.h) stored in PointCloud::covariance_mm2
+  // (the PLY's cxx..czz): the random part, stripe σ along v + stage reading u_d. false = off.
+  bool point_covariance = true;
+  // 1σ of a stage reading, mm, >= 0 (u_d; the stage's resolution/repeatability, e.g. seed 000:
+  // 0.017 µm). Not in scan.json: it is a property of the stage, stated by the user.
+  double stage_position_u_mm = 0.0;
+  // Also the total covariance (random + calibration, PointCloud::total_covariance_mm2). Needs
+  // a sensor with a covariance (InputError otherwise) and point_covariance.
+  bool total_covariance = false;
   void validate() const;
 };
 
@@ -36,6 +45,11 @@ struct ReconstructSummary {
   long long rejected_triangulation = 0;
   long long saturated_points = 0;
   double median_sigma_px = 0.0;
+  bool point_covariance = false;         // covariance_mm2 filled
+  bool total_covariance = false;         // total_covariance_mm2 filled
+  double stage_position_u_mm = 0.0;      // u_d used
+  // Median over the points of √(trace) of the random covariance (cxx + cyy + czz), mm; 0 if off.
+  double median_point_sigma_mm = 0.0;
 };
 
 [[nodiscard]] Json to_json(const ReconstructSummary& summary);

@@ -10,7 +10,9 @@ add_library(tracemet_uncertainty
   model.cpp
   gum.cpp
   monte_carlo.cpp
-  uncertainty_json.cpp)
+  uncertainty_json.cpp
+  expression.cpp
+  model_file.cpp)
 target_link_libraries(tracemet_uncertainty
   PUBLIC tracemet_core Eigen3::Eigen Ceres::ceres
   PRIVATE Boost::headers)

@@ -166,6 +166,10 @@ GumResult propagate(const Model& model, const InputSet& inputs, const GumOptions
     b.first_order_uncertainty = std::sqrt(var1);
     b.second_order_variance = second_order(k);
     b.standard_uncertainty = std::sqrt(var1 + second_order(k));
+    if (!std::isfinite(b.standard_uncertainty))
+      throw NumericalError("output '" + b.output +
+                           "': the combined variance is not finite (it overflows the double "
+                           "range: check the units and magnitudes of the inputs)");
     const double uc1 = b.first_order_uncertainty;
     for (int i = 0; i < n; ++i) {
       const InputQuantity& q = inputs.quantity(r.input_names[i]);

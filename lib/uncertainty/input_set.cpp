@@ -27,6 +27,7 @@ void validate_covariance(const Eigen::MatrixXd& v, const std::vector<std::string
       << " (one row per component)";
     throw InputError(s.str());
   }
+  if (n == 0) return;  // nothing to check (and no eigenvalues to take)
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j)
       if (!std::isfinite(v(i, j)))

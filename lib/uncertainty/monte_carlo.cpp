@@ -314,6 +314,10 @@ MonteCarloResult run_monte_carlo(const Model& model, const InputSet& inputs,
       // block's mean (no cancellation, O(M) per block).
       const double nt = static_cast<double>(total);
       const double var = std::max((sum_sq[k] - sum[k] * sum[k] / nt) / (nt - 1.0), 0.0);
+      if (!std::isfinite(var))
+        throw NumericalError("Monte Carlo: the variance of the trials of output '" +
+                             model.output_names()[static_cast<std::size_t>(k)] +
+                             "' is not finite (the values overflow the double range)");
       const double delta = numerical_tolerance(std::sqrt(var), options.significant_digits);
       std::vector<double> means, sds, lows, highs;
       for (const auto& s : stats[k]) {

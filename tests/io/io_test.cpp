@@ -114,6 +114,52 @@ TEST(Ply, BinaryRoundTripWithExtras) {
   }
 }
 
+TEST(Ply, CovarianceTermsRoundTripAndOldFilesStillRead) {
+  PointCloud c;
+  for (int i = 0; i < 20; ++i) {
+    c.xyz.emplace_back(0.1 * i, 0.2, -0.3);
+    c.frame.push_back(i);
+    c.u.push_back(1.0f * i);
+    c.v.push_back(2.0f);
+    c.sigma_px.push_back(0.02f);
+    Eigen::Matrix3d m;
+    m << 1e-7 * (i + 1), 2e-8, -3e-8, 2e-8, 4e-7, 1e-9, -3e-8, 1e-9, 9e-7;
+    c.covariance_mm2.push_back(pack_covariance(m));
+    c.total_covariance_mm2.push_back(pack_covariance(2 * m));
+  }
+  const auto dir = test::scratch_dir();
+  write_ply((dir / "cov.ply").string(), c);
+  const PointCloud back = read_ply((dir / "cov.ply").string());
+  ASSERT_TRUE(back.has_covariance());
+  ASSERT_TRUE(back.has_total_covariance());
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    EXPECT_EQ(back.covariance_mm2[i], c.covariance_mm2[i]);  // floats stored: bit-exact
+    EXPECT_EQ(back.total_covariance_mm2[i], c.total_covariance_mm2[i]);
+    EXPECT_EQ(unpack_covariance(back.covariance_mm2[i])(2, 0), c.covariance_mm2[i][2]);
+  }
+  // A cloud without them writes the old layout (40 bytes per point) and reads back without.
+  PointCloud old = c;
+  old.covariance_mm2.clear();
+  old.total_covariance_mm2.clear();
+  const std::string bytes = encode_ply(old);
+  EXPECT_EQ(bytes.find("cxx"), std::string::npos);
+  write_file_atomic((dir / "old.ply").string(), bytes);
+  const PointCloud old_back = read_ply((dir / "old.ply").string());
+  EXPECT_TRUE(old_back.has_image_extras());
+  EXPECT_FALSE(old_back.has_covariance());
+  // A negative variance names the vertex.
+  PointCloud bad = c;
+  bad.covariance_mm2[7][3] = -1e-7f;
+  write_ply((dir / "bad.ply").string(), bad);
+  try {
+    (void)read_ply((dir / "bad.ply").string());
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("vertex 7"));
+    EXPECT_THAT(e.what(), HasSubstr("cyy"));
+  }
+}
+
 TEST(Ply, AsciiWithCrlfAndExtraElements) {
   const auto path = (test::scratch_dir() / "a.ply").string();
   write_file_atomic(path,

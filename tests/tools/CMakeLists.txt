@@ -7,3 +7,6 @@ tracemet_add_test(tools accuracy_test LABELS accuracy TIMEOUT 1200
 tracemet_add_test(tools calibrate_test LABELS accuracy TIMEOUT 1200
   LIBS tracemet_triangulate tracemet_io tracemet_core opencv_core)
 add_dependencies(test_tools_calibrate_test tracemet)
+# tracemet budget: the GUM H.1 model file, Monte Carlo, JCGM 101 9.2 and bad model files.
+tracemet_add_test(tools budget_test LABELS integration LIBS tracemet_core)
+add_dependencies(test_tools_budget_test tracemet)

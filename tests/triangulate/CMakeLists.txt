@@ -1,1 +1,7 @@
 tracemet_add_test(triangulate triangulate_test LABELS unit LIBS tracemet_triangulate)
+tracemet_add_test(triangulate point_uncertainty_test LABELS unit
+  LIBS tracemet_triangulate tracemet_uncertainty)
+tracemet_add_test(triangulate point_coverage_test LABELS accuracy TIMEOUT 600
+  LIBS tracemet_sim tracemet_triangulate tracemet_io tracemet_core)
+tracemet_add_test(triangulate distance_coverage_test LABELS slow TIMEOUT 900
+  LIBS tracemet_sim tracemet_triangulate tracemet_uncertainty tracemet_io tracemet_core)
