@@ -7,6 +7,15 @@
 #include "core/error.h"
 
 namespace tracemet::sim {
+
+double signal_independent_noise_dn(const PhotometryConfig& p) {
+  if (!p.noise) return 0.0;
+  const double g = p.dn_per_electron;
+  const double read = p.read_noise_electrons * g;
+  const double background_shot = p.shot_noise ? g * g * p.ambient_electrons : 0.0;
+  constexpr double kQuantisationVarDn2 = 1.0 / 12.0;  // rounding to whole DN
+  return std::sqrt(read * read + background_shot + kQuantisationVarDn2);
+}
 namespace {
 
 constexpr const char* kSchema = "tracemet.sim_config/1";

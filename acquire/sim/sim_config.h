@@ -60,6 +60,14 @@ struct PhotometryConfig {
   bool noise = true;                     // master switch: false -> no shot and no read noise
 };
 
+// The signal-independent pixel noise of these photometrics, DN rms, as the stripe extractor's
+// noise model defines it (stripe.h StripeNoiseModel::read_noise_dn: read noise + background shot
+// noise + quantisation): sqrt((read_e·g)² + g²·ambient_e·[shot_noise] + 1/12), g =
+// dn_per_electron; 0 when noise is off. What the manifests write as sensor.noise.read_noise_dn,
+// so that the σ of the stripe positions counts every noise the frames have (the read noise alone
+// left it ~4 % small at the defaults: 2.34 of 2.53 DN²).
+[[nodiscard]] double signal_independent_noise_dn(const PhotometryConfig& p);
+
 struct LaserConfig {
   // Laser sheet n·p + d = 0 in the camera frame; |normal| = 1 within 1e-6.
   Plane plane;

@@ -148,7 +148,7 @@ SimSummary simulate_scan(const SimConfig& config, std::uint64_t seed,
   manifest.sensor_name = config.sensor_name;
   manifest.bit_depth = config.bit_depth;
   manifest.roi = config.roi;
-  manifest.noise.read_noise_dn = p.noise ? p.read_noise_electrons * p.dn_per_electron : 0.0;
+  manifest.noise.read_noise_dn = signal_independent_noise_dn(p);
   manifest.noise.dn_per_electron = (p.noise && p.shot_noise) ? p.dn_per_electron : 0.0;
   manifest.frame_count = summary.plan.frames;
   manifest.calibration_id = summary.calibration_id;

@@ -120,9 +120,8 @@ TEST_P(LaserPlaneCalibrationSet, PlaneFromRenderedLaserImagesMatchesTheTruth) {
 
   // ---- Laser plane from the laser images, with the sensor's noise model.
   LaserPlaneOptions options;
-  const double read_dn = manifest.at("noise").at("read_noise_dn").get<double>();
-  // Read noise plus the quantisation of the 8-bit images (1/sqrt(12) DN).
-  options.stripe.noise.read_noise_dn = std::sqrt(read_dn * read_dn + 1.0 / 12);
+  // The manifest's read_noise_dn includes the quantisation and the background shot noise.
+  options.stripe.noise.read_noise_dn = manifest.at("noise").at("read_noise_dn").get<double>();
   options.stripe.noise.dn_per_electron = manifest.at("noise").at("dn_per_electron").get<double>();
   const LaserPlaneResult r = calibrate_laser_plane(camera, laser_images, options);
   const double total_s =

@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 
 #include "acquire/sim/virtual_scanner.h"
@@ -70,8 +71,11 @@ TEST(SimulateScan, ManifestStageAndTruthDescribeTheScan) {
   EXPECT_EQ(m.created_by, std::string("tracemet ") + TRACEMET_VERSION + " simulate");
   EXPECT_EQ(m.artefact_id, c.artefact.id);
   EXPECT_EQ(m.calibration_id, s.calibration_id);
+  // All the signal-independent noise (read, background shot, quantisation: sim_config.h).
+  const double g = c.photometry.dn_per_electron;
   EXPECT_DOUBLE_EQ(m.noise.read_noise_dn,
-                   c.photometry.read_noise_electrons * c.photometry.dn_per_electron);
+                   std::sqrt(std::pow(c.photometry.read_noise_electrons * g, 2) +
+                             g * g * c.photometry.ambient_electrons + 1.0 / 12.0));
   EXPECT_DOUBLE_EQ(m.noise.dn_per_electron, c.photometry.dn_per_electron);
   EXPECT_TRUE(m.file_sha256.count("truth.json"));
   EXPECT_TRUE(m.file_sha256.count("stage.csv"));

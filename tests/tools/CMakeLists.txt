@@ -10,3 +10,8 @@ add_dependencies(test_tools_calibrate_test tracemet)
 # tracemet budget: the GUM H.1 model file, Monte Carlo, JCGM 101 9.2 and bad model files.
 tracemet_add_test(tools budget_test LABELS integration LIBS tracemet_core)
 add_dependencies(test_tools_budget_test tracemet)
+# tracemet budget --scan: per-point and point-pair budgets of a small simulated scan against the
+# direct path of lib/triangulate/point_uncertainty.h, Monte Carlo, and bad input.
+tracemet_add_test(tools budget_scan_test LABELS integration
+  LIBS tracemet_sim tracemet_triangulate tracemet_io tracemet_core)
+add_dependencies(test_tools_budget_scan_test tracemet)

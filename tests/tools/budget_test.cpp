@@ -365,8 +365,10 @@ TEST(BudgetCli, BadInputIsAClearErrorWithItsExitCodeAndNoOutput) {
                      j["outputs"]["y"]["expression"] = "x * 1e10";
                    }),
                    "", 4, "variance_overflow.json: output 'y': the combined variance is not finite"});
-  cases.push_back({"scan_mode", small_model(), "--scan cloud.ply", 3,
-                   "budget: --scan (the budget of reconstructed points) is not yet supported"});
+  cases.push_back({"scan_and_model", small_model(), "--scan cloud.ply", 2,
+                   "budget: give either MODEL.json or --scan CLOUD.ply, not both"});
+  cases.push_back({"calib_without_scan", small_model(), "--points 3", 2,
+                   "budget: --points belongs to --scan CLOUD.ply"});
   cases.push_back(
       {"too_few_trials", small_model(), "--mc 5", 2, "budget: --mc N needs N in [20, "});
   cases.push_back({"bad_coverage", small_model(), "--coverage 1.5", 2, "budget: --coverage"});
