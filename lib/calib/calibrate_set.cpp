@@ -5,6 +5,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "calib/camera_refinement.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/sha256.h"
@@ -167,6 +168,32 @@ SetSensorCalibration calibrate_sensor_from_set(const CalibrationSet& set, const 
   sensor.covariance.topLeftCorner(n_cam, n_cam) = cam.camera_covariance;
   sensor.covariance.block<4, 4>(i_plane, i_plane) = out.laser.covariance_normal_d;
   sensor.covariance.block<3, 3>(i_stage, i_stage) = out.stage.direction_covariance;
+  // Cross blocks, from the sensitivities each calibration step reports: the plane and the
+  // stage direction both depend on the camera and on the target pitch s (one target for all
+  // the set's images; var(s) = (u_pitch/pitch)²). With δplane = cov(plane, c)·Σ_c⁻¹δc + …
+  // and δn_d = D_c·δc + D_s·δs + noise (stage_direction.h):
+  //   cov(plane, c) = laser.covariance_normal_d_camera,
+  //   cov(n_d, c)   = D_c·Σ_c + u_s²·D_s·g_cᵀ    (g_c: the camera's pitch gradient, 0 central),
+  //   cov(plane, n_d) = cov(plane, c)·D_cᵀ + cov(plane, s)·D_sᵀ.
+  // The image noise of the three steps is independent.
+  {
+    const Eigen::MatrixXd& cov_cam = cam.camera_covariance;
+    const double u_s = target.pitch_mm > 0 ? target.u_pitch_mm / target.pitch_mm : 0.0;
+    const Eigen::VectorXd g_cam = calib_detail::pitch_gradient_camera(cam.camera);
+    const Eigen::MatrixXd& d_c = out.stage.direction_camera_jacobian;
+    const Eigen::Vector3d& d_s = out.stage.direction_pitch_jacobian;
+    const Eigen::MatrixXd& plane_cam = out.laser.covariance_normal_d_camera;
+    const Eigen::Vector4d& plane_s = out.laser.covariance_normal_d_pitch;
+    const Eigen::MatrixXd stage_cam = d_c * cov_cam + (u_s * u_s) * d_s * g_cam.transpose();
+    const Eigen::Matrix<double, 4, 3> plane_stage =
+        plane_cam * d_c.transpose() + plane_s * d_s.transpose();
+    sensor.covariance.block(i_plane, 0, 4, n_cam) = plane_cam;
+    sensor.covariance.block(0, i_plane, n_cam, 4) = plane_cam.transpose();
+    sensor.covariance.block(i_stage, 0, 3, n_cam) = stage_cam;
+    sensor.covariance.block(0, i_stage, n_cam, 3) = stage_cam.transpose();
+    sensor.covariance.block<4, 3>(i_plane, i_stage) = plane_stage;
+    sensor.covariance.block<3, 4>(i_stage, i_plane) = plane_stage.transpose();
+  }
   // Symmetrise the rounding of the parts (the reader checks symmetry).
   sensor.covariance = 0.5 * (sensor.covariance + sensor.covariance.transpose()).eval();
 
@@ -220,8 +247,8 @@ SetSensorCalibration calibrate_sensor_from_set(const CalibrationSet& set, const 
         {"depth_source", out.stage.depth_source},
         {"images", motion_images}}},
       {"cross_covariances",
-       "zero between camera, laser plane and stage blocks; the camera's uncertainty is "
-       "propagated into the laser-plane and stage blocks themselves"},
+       "first order between camera, laser plane and stage direction (shared camera and target "
+       "pitch); the image noise of the three steps is independent"},
       {"warnings", warnings},
       {"software", std::string("tracemet ") + TRACEMET_VERSION}};
   Json content = to_json(sensor);

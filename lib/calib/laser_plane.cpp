@@ -765,6 +765,17 @@ LaserPlaneResult solve(const CameraCalibrationResult& calibration,
   // ---- 7. Per view: the pose used (telecentric: branch, tz and its covariance).
   Eigen::MatrixXd joint_full = joint + rel2 * g_all * g_all.transpose();
   const Eigen::MatrixXd cov_x_theta = a * joint_full;  // q x n_theta
+  {
+    // Cross terms with the camera and the pitch (x = a·θ_cal + stripe noise, θ_cal = noise +
+    // g·s): cov(x, c) = a·cov(θ_cal, c), cov(x, s) = a·g·u_s².
+    const int plane_rows = telecentric ? 2 : 3;
+    Eigen::MatrixXd x_cam = Eigen::MatrixXd::Zero(3, nc);
+    Eigen::Vector3d x_pitch = Eigen::Vector3d::Zero();
+    x_cam.topRows(plane_rows) = cov_x_theta.topLeftCorner(plane_rows, nc);
+    x_pitch.head(plane_rows) = rel2 * a_g.head(plane_rows);
+    result.covariance_normal_d_camera = b4 * x_cam;
+    result.covariance_normal_d_pitch = b4 * x_pitch;
+  }
   for (ViewWork& w : work) {
     const int g = w.group;
     CalibratedView cv = pose_views[g];

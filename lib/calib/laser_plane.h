@@ -240,6 +240,13 @@ struct LaserPlaneResult {
   Eigen::Matrix3d covariance_pitch = Eigen::Matrix3d::Zero();         // target pitch
   // Covariance of (nx, ny, nz, d), rank 3 (file comment).
   Eigen::Matrix4d covariance_normal_d = Eigen::Matrix4d::Zero();
+  // What the plane shares with the other calibration blocks, for the sensor's joint covariance:
+  // cov((nx, ny, nz, d), camera parameters) (4 x camera parameter count, camera.h order; the
+  // plane depends on the camera through the poses and the back-projection), and
+  // cov((nx, ny, nz, d), s) with s = the relative error of the target pitch (var(s) =
+  // (u_pitch/pitch)²), which the stage direction also depends on.
+  Eigen::MatrixXd covariance_normal_d_camera;
+  Eigen::Vector4d covariance_normal_d_pitch = Eigen::Vector4d::Zero();
   std::vector<LaserPlaneViewResult> views;  // used views, input order
   LaserPlaneSummary summary;
   LaserPlaneOptions options;

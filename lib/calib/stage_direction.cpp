@@ -493,6 +493,7 @@ StageDirectionResult calibrate_stage_direction(const CameraCalibrationResult& ca
   struct Block {
     StageReprojectionCost* cost;
     std::size_t series;
+    std::size_t point;  // index into `object`
     double sigma_px;
   };
   std::vector<Block> blocks;
@@ -503,7 +504,7 @@ StageDirectionResult calibrate_stage_direction(const CameraCalibrationResult& ca
                                                object[k], c.detection.image_points_px[k],
                                                c.detection.sigma_px, c.reading_mm, map);
         problem.AddResidualBlock(cost, nullptr, cam_block, pose_block(s), theta_block);
-        blocks.push_back({cost, s, c.detection.sigma_px});
+        blocks.push_back({cost, s, k, c.detection.sigma_px});
       }
     }
     if (telecentric) problem.SetManifold(pose_block(s), new ceres::SubsetManifold(6, {5}));
@@ -598,15 +599,22 @@ StageDirectionResult calibrate_stage_direction(const CameraCalibrationResult& ca
   covariance.GetCovarianceBlock(theta_block, theta_block, c_theta.data());
   const Eigen::Matrix2d cov_theta_images = result.variance_factor * Eigen::Matrix2d(c_theta);
 
-  Eigen::Matrix2d cov_theta_camera = Eigen::Matrix2d::Zero();
-  if (options.include_camera_covariance) {
-    // dθ/dc = last two rows of −(JₓᵀJₓ)⁻¹JₓᵀJ_c (weighted Jacobians at the solution).
-    const int nx = result.num_free_params;
-    Eigen::MatrixXd jx = Eigen::MatrixXd::Zero(result.num_residuals, nx);
-    Eigen::MatrixXd jc(result.num_residuals, nc);
+  // Weighted Jacobians at the solution: Jₓ of the free parameters, J_c of the camera and J_s
+  // of the relative pitch s (the target points scale as (1 + s)·X_k, so ∂r/∂s = ∂r/∂t · R·X_k
+  // with p = R X + t). By the implicit-function theorem on Jₓᵀr = 0 the solution moves by
+  // dx/dq = −(JₓᵀJₓ)⁻¹JₓᵀJ_q; θ is its last two rows.
+  const int nx = result.num_free_params;
+  const bool with_camera = options.include_camera_covariance;
+  Eigen::MatrixXd jx = Eigen::MatrixXd::Zero(result.num_residuals, nx);
+  Eigen::MatrixXd jc(result.num_residuals, with_camera ? nc : 0);
+  Eigen::VectorXd js(result.num_residuals);
+  {
     Eigen::Matrix<double, 2, Eigen::Dynamic, Eigen::RowMajor> j_cam(2, nc);
     Eigen::Matrix<double, 2, 6, Eigen::RowMajor> j_pose;
     Eigen::Matrix<double, 2, 2, Eigen::RowMajor> j_theta;
+    std::vector<Eigen::Matrix3d> rotation(ns);
+    for (std::size_t s = 0; s < ns; ++s)
+      rotation[s] = angle_axis_to_rotation(Eigen::Map<const Eigen::Vector3d>(pose_block(s)));
     for (std::size_t b = 0; b < blocks.size(); ++b) {
       const double* params[3] = {cam_block, pose_block(blocks[b].series), theta_block};
       double r[2];
@@ -618,22 +626,49 @@ StageDirectionResult calibrate_stage_direction(const CameraCalibrationResult& ca
       const int col = pose_free * static_cast<int>(blocks[b].series);
       jx.block(row, col, 2, pose_free) = j_pose.leftCols(pose_free);
       jx.block(row, nx - 2, 2, 2) = j_theta;
-      jc.block(row, 0, 2, nc) = j_cam;
+      if (with_camera) jc.block(row, 0, 2, nc) = j_cam;
+      js.segment<2>(row) =
+          j_pose.rightCols<3>() * (rotation[blocks[b].series] * object[blocks[b].point]);
     }
-    const Eigen::MatrixXd dx_dc = -jx.colPivHouseholderQr().solve(jc);
-    const Eigen::MatrixXd dtheta_dc = dx_dc.bottomRows(2);
-    cov_theta_camera = dtheta_dc * calibration.camera_covariance * dtheta_dc.transpose();
   }
+  const auto jx_qr = jx.colPivHouseholderQr();
+  // Direct effect of the pitch (camera held): the central base poses scale with the target.
+  const Eigen::Vector2d dtheta_ds_direct = (-jx_qr.solve(js)).tail<2>();
+  Eigen::Vector2d dtheta_ds = dtheta_ds_direct;
+  Eigen::MatrixXd dtheta_dc = Eigen::MatrixXd::Zero(2, nc);
+  // The camera calibration's covariance includes the rank-one pitch term (u_p/p)² g gᵀ of the
+  // same target (camera_refinement.h; zero for central cameras): that part is moved into the
+  // pitch term below, fully correlated with the direct effect, instead of being added twice
+  // as if independent. A different target on the stage: the two pitches are independent.
+  const double rel_u_pitch = target.pitch_mm > 0 ? target.u_pitch_mm / target.pitch_mm : 0.0;
+  Eigen::Matrix2d cov_theta_camera = Eigen::Matrix2d::Zero();
+  if (with_camera) {
+    dtheta_dc = (-jx_qr.solve(jc)).bottomRows(2);
+    Eigen::MatrixXd cov_cam = calibration.camera_covariance;
+    const bool same_target = calibration.target.id == target.id &&
+                             calibration.target.pitch_mm == target.pitch_mm;
+    if (same_target && rel_u_pitch > 0) {
+      const Eigen::VectorXd g_cam = calib_detail::pitch_gradient_camera(camera);
+      cov_cam -= (rel_u_pitch * rel_u_pitch) * g_cam * g_cam.transpose();
+      dtheta_ds += dtheta_dc * g_cam;
+    }
+    cov_theta_camera = dtheta_dc * cov_cam * dtheta_dc.transpose();
+  }
+  const Eigen::Matrix2d cov_theta_pitch =
+      (rel_u_pitch * rel_u_pitch) * dtheta_ds * dtheta_ds.transpose();
 
   // ---- The direction and its covariance.
   const Eigen::Vector2d theta = Eigen::Map<const Eigen::Vector2d>(theta_block);
   Eigen::Vector3d n;
-  Eigen::Matrix3d cov_images, cov_camera, cov_other = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d cov_images, cov_camera, cov_pitch, cov_other = Eigen::Matrix3d::Zero();
   if (!telecentric) {
     Matrix32 dn;
     n = map(theta, &dn);
     cov_images = dn * cov_theta_images * dn.transpose();
     cov_camera = dn * cov_theta_camera * dn.transpose();
+    cov_pitch = dn * cov_theta_pitch * dn.transpose();
+    result.direction_camera_jacobian = dn * dtheta_dc;
+    result.direction_pitch_jacobian = dn * dtheta_ds_direct;
     result.depth_source = "images";
   } else {
     const double a = theta.x(), b = theta.y();
@@ -651,6 +686,9 @@ StageDirectionResult calibrate_stage_direction(const CameraCalibrationResult& ca
       dn << 1, 0, 0, 1, -a / nz, -b / nz;
       cov_images = dn * cov_theta_images * dn.transpose();
       cov_camera = dn * cov_theta_camera * dn.transpose();
+      cov_pitch = dn * cov_theta_pitch * dn.transpose();
+      result.direction_camera_jacobian = dn * dtheta_dc;
+      result.direction_pitch_jacobian = dn * dtheta_ds_direct;
       if (std::abs(nz) < 0.1)
         warnings.push_back("the stage moves nearly in the image plane (|n_z| = " +
                            format_number(std::abs(nz), 3) +
@@ -662,24 +700,29 @@ StageDirectionResult calibrate_stage_direction(const CameraCalibrationResult& ca
       n = v / norm;
       const Eigen::Matrix3d dn = (Eigen::Matrix3d::Identity() - n * n.transpose()) / norm;
       Eigen::Matrix3d v_images = Eigen::Matrix3d::Zero(), v_camera = Eigen::Matrix3d::Zero(),
-                      v_external = Eigen::Matrix3d::Zero();
+                      v_pitch = Eigen::Matrix3d::Zero(), v_external = Eigen::Matrix3d::Zero();
       v_images.topLeftCorner<2, 2>() = cov_theta_images;
       v_camera.topLeftCorner<2, 2>() = cov_theta_camera;
+      v_pitch.topLeftCorner<2, 2>() = cov_theta_pitch;
       v_external(2, 2) = options.external_nz_sigma * options.external_nz_sigma;
       cov_images = dn * v_images * dn.transpose();
       cov_camera = dn * v_camera * dn.transpose();
+      cov_pitch = dn * v_pitch * dn.transpose();
       cov_other = dn * v_external * dn.transpose();
+      result.direction_camera_jacobian = dn.leftCols<2>() * dtheta_dc;
+      result.direction_pitch_jacobian = dn.leftCols<2>() * dtheta_ds_direct;
       summary.implied_scale = norm;
       result.depth_source = "external";
     }
   }
   result.direction_in_cam = n;
-  result.direction_covariance = cov_images + cov_camera + cov_other;
+  result.direction_covariance = cov_images + cov_camera + cov_pitch + cov_other;
   result.tangent_basis = stage_tangent_basis(n);
   const Matrix32& e = result.tangent_basis;
   result.tangent_covariance = e.transpose() * result.direction_covariance * e;
   result.tangent_covariance_images = e.transpose() * cov_images * e;
   result.tangent_covariance_camera = e.transpose() * cov_camera * e;
+  result.tangent_covariance_pitch = e.transpose() * cov_pitch * e;
   return result;
 }
 
@@ -899,6 +942,7 @@ Json to_json(const StageDirectionResult& r) {
               {"tangent_covariance", matrix_to_json(r.tangent_covariance)},
               {"tangent_covariance_images", matrix_to_json(r.tangent_covariance_images)},
               {"tangent_covariance_camera", matrix_to_json(r.tangent_covariance_camera)},
+              {"tangent_covariance_pitch", matrix_to_json(r.tangent_covariance_pitch)},
               {"depth_source", r.depth_source},
               {"rms_px", r.rms_px},
               {"sigma_px", r.sigma_px},

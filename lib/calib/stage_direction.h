@@ -28,6 +28,15 @@
 //        dx/dc = −(JₓᵀW Jₓ)⁻¹ JₓᵀW J_c, and Σ_x += (dx/dc) Σ_cam (dx/dc)ᵀ (x = all free
 //        parameters, c = camera parameters; only the direction rows are kept). The camera
 //        images and the motion images are independent, so no cross term.
+//        Plus the target pitch, u_s = u_pitch/pitch: the points scale as (1 + s)·X_k, which
+//        for central cameras scales the base poses' depth but not the readings, so n_d tilts
+//        (dθ/ds by the same implicit-function step, with ∂r/∂s = ∂r/∂t·R·X_k). When the stage
+//        target is the camera calibration's (same id and pitch), the camera covariance's own
+//        rank-one pitch term (zero for central cameras; m, k1, ... for telecentric ones) is
+//        moved out of the camera part into this one, fully correlated with the direct effect:
+//        Σ_θ += u_s²·(dθ/ds + dθ/dc·g_c)(…)ᵀ. Without it a central camera's stage covariance
+//        was ~2x too small along the direction that mixes image-v and depth motion (coverage
+//        test; 0.5 µm on a 1.5 mm pitch).
 //
 //  B. stage_direction_from_gauge_edges(): seed 001 §3.3 eq 9-14. A gauge whose straight edges
 //     have known directions is scanned; the laser points on the edges are reconstructed in the
@@ -172,10 +181,19 @@ struct StageDirectionResult {
   Eigen::Matrix3d direction_covariance = Eigen::Matrix3d::Zero();
   Eigen::Matrix<double, 3, 2> tangent_basis = Eigen::Matrix<double, 3, 2>::Zero();  // E
   Eigen::Matrix2d tangent_covariance = Eigen::Matrix2d::Zero();  // Eᵀ Σ E, total
-  // Its parts from the image noise (s0²-scaled ceres::Covariance) and from the camera.
-  // Telecentric: the parts of (a, b) mapped as the total is; kExternal's n_z term is the rest.
+  // Its parts from the image noise (s0²-scaled ceres::Covariance), from the camera (without
+  // its pitch term) and from the target pitch (step 3). Telecentric: the parts of (a, b)
+  // mapped as the total is; kExternal's n_z term is the rest.
   Eigen::Matrix2d tangent_covariance_images = Eigen::Matrix2d::Zero();
   Eigen::Matrix2d tangent_covariance_camera = Eigen::Matrix2d::Zero();
+  Eigen::Matrix2d tangent_covariance_pitch = Eigen::Matrix2d::Zero();
+  // The linear sensitivities behind the camera and pitch parts, for the sensor's joint
+  // covariance (step 3): δn_d = direction_camera_jacobian·δc + direction_pitch_jacobian·δs +
+  // image noise, c the camera parameters (camera.h order; zero if include_camera_covariance is
+  // false), s the relative pitch error of the stage target with the camera held (var(s) =
+  // (u_pitch/pitch)² of `target`).
+  Eigen::MatrixXd direction_camera_jacobian;
+  Eigen::Vector3d direction_pitch_jacobian = Eigen::Vector3d::Zero();
   // "images" (central), "unit_norm" or "external" (telecentric): where n_z comes from.
   std::string depth_source;
   std::vector<StageSeriesResult> series;  // the series used, input order
@@ -195,9 +213,8 @@ struct StageDirectionResult {
 };
 
 // See the file comment. `camera_calibration` gives the camera, its covariance (camera.h
-// storage order) and nothing else; `target` is the target on the stage (the pitch enters the
-// central base poses only; for a telecentric camera the pitch uncertainty reaches n_d through
-// the magnification's covariance).
+// storage order) and its target; `target` is the target on the stage (its pitch and u_pitch
+// enter step 3's pitch term).
 [[nodiscard]] StageDirectionResult calibrate_stage_direction(
     const CameraCalibrationResult& camera_calibration, const Target& target,
     const std::vector<StageSeries>& series, const StageDirectionOptions& options = {});
@@ -274,7 +291,8 @@ struct GaugeEdgeResult {
 [[nodiscard]] Json to_json(const StageDirectionOptions& options);
 // {"schema": "tracemet.stage_direction/1", "direction": [3], "direction_covariance": [[3x3]],
 //  "direction_sigma": [3], "tangent_basis": [[3x2]], "tangent_covariance": [[2x2]],
-//  "tangent_covariance_images", "tangent_covariance_camera", "depth_source",
+//  "tangent_covariance_images", "tangent_covariance_camera", "tangent_covariance_pitch",
+//  "depth_source",
 //  "rms_px", "sigma_px", "variance_factor", "num_captures", "num_points", "num_free_params",
 //  "series": [{"name", "captures", "num_renumbered", "rms_px",
 //              "cam_from_target_at_zero": {"angle_axis", "translation_mm"}}],

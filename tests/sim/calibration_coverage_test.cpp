@@ -9,18 +9,25 @@
 // tested too. Smaller sets than the presets (8 views with their laser images, one stage series
 // of 3 captures) keep this at ~15 s per set; label `slow` (not in the default test run).
 //
-// Status 2026-12-15 (issue 3 open): every quantity passes except the pinhole stage direction
-// along e2 (std 2.22; e1 0.88): the stage covariance of a single series is too small in the
-// direction that mixes image-v and depth motion. Measured: pinhole fx 1.18, fy 1.18, cx 0.89,
-// cy 1.00, plane 0.95 / 0.98, d 0.98, stage 0.88 / 2.22; telecentric m 0.73, u0 0.96, v0 1.04,
-// plane 1.26 / 1.20, stage 0.73 / 0.73.
+// Also the scan-frame point of the image-centre pixel at a stage reading (central cameras),
+// which depends on the camera, the laser plane and the stage direction together: it checks the
+// cross-covariances of the sensor file, not only the diagonal blocks.
+//
+// Measured 2026-12-15 (50 sets each): pinhole fx 1.18, fy 1.18, cx 0.89, cy 1.00, plane 0.95 /
+// 0.98, d 0.98, stage 0.87 / 1.04, point x/y/z 0.89 / 0.99 / 0.93; telecentric m 0.73, u0 0.96,
+// v0 1.04, plane 1.26 / 1.20, stage 0.73 / 0.73. (Before the pitch term of the stage direction,
+// calib/stage_direction.h step 3, the pinhole stage e2 was 2.22.) Scheimpflug is not in the
+// list yet: six of 50 such 8-view sets (4, 11, 12, 27, 33, 48) did not converge in the camera
+// calibration's 200 iterations (the presets' 20 views do), which has to be fixed first.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <mutex>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -32,6 +39,7 @@
 #include "core/random.h"
 #include "test_util.h"
 #include "triangulate/sensor.h"
+#include "triangulate/triangulate.h"
 
 namespace tracemet::sim {
 namespace {
@@ -73,6 +81,40 @@ void normalised_errors(const SheetOfLightSensor& est, const SheetOfLightSensor& 
   if (sd > 0) z->push_back((est.laser_plane_in_cam.d - truth.laser_plane_in_cam.d) / sd);
   tangent(est.stage_direction_in_cam, truth.stage_direction_in_cam,
           stage_parameter_index(est.camera.model));
+
+  // A quantity that needs the cross-covariances: the scan-frame point of the image-centre
+  // pixel seen at stage reading kReadingMm, which depends on the camera, the plane and the
+  // stage direction together. Its σ per axis from J·Σ·Jᵀ over all sensor parameters (central
+  // differences of the triangulation; the normal's component along itself has no variance).
+  // Central cameras only: a telecentric calibration fixes the depth origin by convention
+  // (d = 0, calib/laser_plane.h), so its points differ from the simulator's by a constant.
+  if (est.camera.is_telecentric()) return;
+  constexpr double kReadingMm = 2.0;
+  const Eigen::Vector2d pixel(0.5 * est.camera.width, 0.5 * est.camera.height);
+  auto scan_point = [&](const SheetOfLightSensor& s) {
+    const auto p = triangulate_pixel(s, pixel);
+    if (!p) throw std::runtime_error("the centre pixel does not triangulate");
+    return scan_from_cam_at(s, *p, kReadingMm);
+  };
+  const int n = static_cast<int>(est.covariance.rows());
+  const int stage = stage_parameter_index(est.camera.model);
+  auto parameter = [&](SheetOfLightSensor& s, int i) -> double& {
+    if (i < plane) return s.camera.params[static_cast<std::size_t>(i)];
+    if (i < plane + 3) return s.laser_plane_in_cam.normal[i - plane];
+    if (i == plane + 3) return s.laser_plane_in_cam.d;
+    return s.stage_direction_in_cam[i - stage];
+  };
+  Eigen::MatrixXd jac(3, n);
+  for (int i = 0; i < n; ++i) {
+    SheetOfLightSensor plus = est, minus = est;
+    const double h = 1e-6 * std::max(1.0, std::abs(parameter(plus, i)));
+    parameter(plus, i) += h;
+    parameter(minus, i) -= h;
+    jac.col(i) = (scan_point(plus) - scan_point(minus)) / (2 * h);
+  }
+  const Eigen::Matrix3d cov_point = jac * est.covariance * jac.transpose();
+  const Eigen::Vector3d error = scan_point(est) - scan_point(truth);
+  for (int k = 0; k < 3; ++k) z->push_back(error[k] / std::sqrt(cov_point(k, k)));
 }
 
 struct CoverageCase {
@@ -154,7 +196,7 @@ INSTANTIATE_TEST_SUITE_P(
         CoverageCase{"calib_pinhole",
                      {0, 1, 2, 3},
                      {"fx", "fy", "cx", "cy", "plane_e1", "plane_e2", "plane_d", "stage_e1",
-                      "stage_e2"},
+                      "stage_e2", "point_x", "point_y", "point_z"},
                      0},
         CoverageCase{"calib_telecentric",
                      {0, 1, 2},

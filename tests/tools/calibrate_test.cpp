@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <string>
 
+#include <Eigen/Eigenvalues>
 #include <opencv2/core.hpp>
 
 #include "core/file_util.h"
@@ -95,6 +96,25 @@ TEST_P(CalibrateAll, ParametersWithinFourSigmaAndStepsWithinOneMicrometre) {
     EXPECT_LE(std::abs(err), kCalibSigmas * sigma) << names[i];
   }
   EXPECT_GE(checked, 9);
+
+  // The joint covariance is a covariance: positive semi-definite (judged on the correlation
+  // scale, where the parts' units do not matter; rank-deficient: the unit vectors and the held
+  // parameters), with the camera-plane and camera-stage cross blocks filled (both depend on
+  // the camera, calibrate_set.cpp).
+  constexpr double kPsdTolerance = 1e-9;  // smallest eigenvalue / largest, correlation scale
+  {
+    const Eigen::VectorXd var = est.covariance.diagonal();
+    Eigen::VectorXd inv_sd = Eigen::VectorXd::Zero(var.size());
+    for (int i = 0; i < var.size(); ++i) inv_sd[i] = var[i] > 0 ? 1 / std::sqrt(var[i]) : 0.0;
+    const Eigen::MatrixXd corr = inv_sd.asDiagonal() * est.covariance * inv_sd.asDiagonal();
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(corr);
+    std::printf("  joint correlation eigenvalues: min %.3e max %.3e\n",
+                eig.eigenvalues().minCoeff(), eig.eigenvalues().maxCoeff());
+    EXPECT_GE(eig.eigenvalues().minCoeff(), -kPsdTolerance * eig.eigenvalues().maxCoeff());
+    const int n_cam = laser_plane_parameter_index(est.camera.model);
+    EXPECT_GT(est.covariance.block(n_cam, 0, 4, n_cam).cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_GT(est.covariance.block(n_cam + 4, 0, 3, n_cam).cwiseAbs().maxCoeff(), 0.0);
+  }
 
   r = run(std::string("simulate --preset ") + c.scan_preset + " --out " +
               (dir / "scan").string() + " --seed " + seed,
