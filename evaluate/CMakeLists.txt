@@ -1,3 +1,5 @@
-add_library(tracemet_evaluate step_height.cpp)
+add_library(tracemet_evaluate step_height.cpp artefact_certificate.cpp decision.cpp
+  parallel_planes.cpp step_evaluation.cpp)
 target_include_directories(tracemet_evaluate PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(tracemet_evaluate PUBLIC tracemet_geometry tracemet_core)
+target_link_libraries(tracemet_evaluate PUBLIC tracemet_triangulate tracemet_uncertainty
+  tracemet_geometry tracemet_core)

@@ -68,13 +68,26 @@ PlaneFit robust_fit(std::vector<Eigen::Vector3d> pts, const Eigen::Vector3d& up,
 
 }  // namespace
 
-StepHeightSummary measure_step_heights(const std::vector<Eigen::Vector3d>& points,
-                                       const StepHeightOptions& options) {
+std::pair<double, double> level_extent_along(const std::vector<Eigen::Vector3d>& points,
+                                             const std::vector<std::size_t>& indices,
+                                             const Eigen::Vector3d& axis) {
+  if (indices.empty()) throw NumericalError("step levels: a level without points has no extent");
+  // Extent along the axis from the 0.5 % and 99.5 % quantiles, so that a few stray points
+  // (edge artefacts binned into this level) do not move the trimmed interior.
+  std::vector<double> s_along(indices.size());
+  for (std::size_t i = 0; i < indices.size(); ++i) s_along[i] = axis.dot(points[indices[i]]);
+  std::sort(s_along.begin(), s_along.end());
+  return {s_along[static_cast<std::size_t>(0.005 * (s_along.size() - 1))],
+          s_along[static_cast<std::size_t>(0.995 * (s_along.size() - 1))]};
+}
+
+StepLevelSegmentation segment_step_levels(const std::vector<Eigen::Vector3d>& points,
+                                          const StepHeightOptions& options) {
   options.validate();
   if (points.size() < 100)
     throw NumericalError("step heights: only " + std::to_string(points.size()) +
                          " points, need at least 100");
-  StepHeightSummary summary;
+  StepLevelSegmentation seg;
   Plane ref = reference_plane(points, options);
   // Orient "up" so that most points lie above the reference (a staircase rises from its base
   // or falls from its top; either way the heights are differences).
@@ -86,7 +99,7 @@ StepHeightSummary measure_step_heights(const std::vector<Eigen::Vector3d>& point
     ref.d = -ref.d;
     for (double& x : h) x = -x;
   }
-  summary.up = ref.normal;
+  seg.up = ref.normal;
 
   // Histogram of heights; levels are runs of populated bins separated by gaps.
   const double lo = *std::min_element(h.begin(), h.end());
@@ -125,19 +138,19 @@ StepHeightSummary measure_step_heights(const std::vector<Eigen::Vector3d>& point
                          " level(s), need at least 2 (is this a step artefact?)");
 
   // Points of each level, then the step axis from the level centroids.
-  std::vector<std::vector<Eigen::Vector3d>> level_pts(levels_found.size());
+  seg.level_points.resize(levels_found.size());
   for (std::size_t i = 0; i < points.size(); ++i) {
     const int b = static_cast<int>((h[i] - lo) / options.level_bin_mm);
     for (std::size_t k = 0; k < levels_found.size(); ++k)
       if (b >= levels_found[k].first - 1 && b <= levels_found[k].last + 1) {
-        level_pts[k].push_back(points[i]);
+        seg.level_points[k].push_back(i);
         break;
       }
   }
   std::vector<Eigen::Vector3d> centroids;
-  for (const auto& lp : level_pts) {
+  for (const auto& lp : seg.level_points) {
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (const auto& p : lp) c += p;
+    for (const std::size_t i : lp) c += points[i];
     centroids.push_back(c / static_cast<double>(lp.size()));
   }
   // The step axis (in-plane direction across the edges) by Fisher's discriminant of the
@@ -148,13 +161,13 @@ StepHeightSummary measure_step_heights(const std::vector<Eigen::Vector3d>& point
   const Eigen::Vector3d e2 = ref.normal.cross(e1);
   Eigen::Matrix2d within = Eigen::Matrix2d::Zero();
   Eigen::Vector2d mean_step = Eigen::Vector2d::Zero();
-  for (std::size_t k = 0; k < level_pts.size(); ++k) {
+  for (std::size_t k = 0; k < seg.level_points.size(); ++k) {
     const Eigen::Vector2d c(e1.dot(centroids[k]), e2.dot(centroids[k]));
-    for (const auto& p : level_pts[k]) {
-      const Eigen::Vector2d q = Eigen::Vector2d(e1.dot(p), e2.dot(p)) - c;
+    for (const std::size_t i : seg.level_points[k]) {
+      const Eigen::Vector2d q = Eigen::Vector2d(e1.dot(points[i]), e2.dot(points[i])) - c;
       within += q * q.transpose();
     }
-    if (k + 1 < level_pts.size())
+    if (k + 1 < seg.level_points.size())
       mean_step += Eigen::Vector2d(e1.dot(centroids[k + 1] - centroids[k]),
                                    e2.dot(centroids[k + 1] - centroids[k]));
   }
@@ -163,18 +176,25 @@ StepHeightSummary measure_step_heights(const std::vector<Eigen::Vector3d>& point
   Eigen::Vector3d axis = w.x() * e1 + w.y() * e2;
   if (axis.norm() < 1e-12) axis = e1;
   axis.normalize();
+  seg.axis = axis;
+  seg.reference = ref;
+  return seg;
+}
 
-  for (std::size_t k = 0; k < level_pts.size(); ++k) {
-    auto& lp = level_pts[k];
-    // Extent along the axis from the 0.5 % and 99.5 % quantiles, so that a few stray points
-    // (edge artefacts binned into this level) do not move the trimmed interior.
-    std::vector<double> s_along(lp.size());
-    for (std::size_t i = 0; i < lp.size(); ++i) s_along[i] = axis.dot(lp[i]);
-    std::sort(s_along.begin(), s_along.end());
-    const double smin = s_along[static_cast<std::size_t>(0.005 * (s_along.size() - 1))];
-    const double smax = s_along[static_cast<std::size_t>(0.995 * (s_along.size() - 1))];
+StepHeightSummary measure_step_heights(const std::vector<Eigen::Vector3d>& points,
+                                       const StepHeightOptions& options) {
+  const StepLevelSegmentation seg = segment_step_levels(points, options);
+  StepHeightSummary summary;
+  summary.up = seg.up;
+  const Plane& ref = seg.reference;
+  const Eigen::Vector3d& axis = seg.axis;
+
+  for (std::size_t k = 0; k < seg.level_points.size(); ++k) {
+    const auto& lp = seg.level_points[k];
+    const auto [smin, smax] = level_extent_along(points, lp, axis);
     std::vector<Eigen::Vector3d> inner;
-    for (const auto& p : lp) {
+    for (const std::size_t i : lp) {
+      const Eigen::Vector3d& p = points[i];
       const double s = axis.dot(p);
       if (s > smin + options.edge_margin_mm && s < smax - options.edge_margin_mm) inner.push_back(p);
     }

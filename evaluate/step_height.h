@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/json_reader.h"
@@ -49,6 +50,32 @@ struct StepHeightSummary {
   std::vector<StepJump> jumps;       // between consecutive levels
   Eigen::Vector3d up = Eigen::Vector3d::UnitZ();  // unit normal of the reference plane
 };
+
+// The level finding of measure_step_heights, exposed for evaluate/step_evaluation.h: a RANSAC
+// reference plane (the most populated level), a histogram of heights above it, levels = runs of
+// populated bins, and the in-plane step axis across the edges (Fisher discriminant of the levels).
+struct StepLevelSegmentation {
+  Plane reference;  // refined on its inliers; normal = up
+  // Unit normal of the reference plane, oriented so that most points lie above it (so "up" may
+  // point away from the sensor when the reference is the top level; callers that need the
+  // physical orientation re-orient it).
+  Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitX();  // unit, ⟂ up, across the edges (sign arbitrary)
+  // Indices into the points of each level, levels sorted by height along `up`, lowest first;
+  // points between levels (risers, strays) belong to none.
+  std::vector<std::vector<std::size_t>> level_points;
+};
+
+// Throws what measure_step_heights throws for the same reasons (options, < 100 points, no
+// reference plane, fewer than two levels, unbinnable height range).
+[[nodiscard]] StepLevelSegmentation segment_step_levels(const std::vector<Eigen::Vector3d>& points,
+                                                        const StepHeightOptions& options = {});
+
+// Extent [s_min, s_max] of the points `indices` along `axis` (mm), from the 0.5 % and 99.5 %
+// quantiles of axis·p so that a few stray points do not widen it. NumericalError if empty.
+[[nodiscard]] std::pair<double, double> level_extent_along(
+    const std::vector<Eigen::Vector3d>& points, const std::vector<std::size_t>& indices,
+    const Eigen::Vector3d& axis);
 
 // Throws InputError for invalid options and NumericalError (with the reason) when the cloud has
 // fewer than 100 points, no reference plane is found, fewer than two levels are found, a level

@@ -13,5 +13,6 @@ int run_reconstruct(const std::vector<std::string>& args);
 int run_steps(const std::vector<std::string>& args);
 int run_calibrate(const std::vector<std::string>& args);
 int run_budget(const std::vector<std::string>& args);
+int run_evaluate(const std::vector<std::string>& args);
 
 }  // namespace tracemet::cli

@@ -50,6 +50,14 @@ const std::vector<Command>& commands() {
                  "      expressions; docs/formats.md); --mc adds the JCGM 101 Monte Carlo result\n"
                  "      and the validation of the GUM result",
        tracemet::cli::run_budget},
+      {"evaluate", "evaluate step CLOUD.ply --artefact CERT.json --out RESULT.json [--calib CALIB.json]\n"
+                   "      [--temperature C --u-temperature K] [--mpe-um X]\n"
+                   "      [--decision-rule iso14253_guard_banded|simple_acceptance]\n"
+                   "      [--edge-band F] [--loss tukey|huber|none]\n"
+                   "      step heights against the artefact's certificate: GUM uncertainty per step\n"
+                   "      (fit, calibration covariance, thermal, certificate), E_n, linearity and\n"
+                   "      with --mpe-um the ISO 14253-1 verdicts (exit code 1 unless all pass)",
+       tracemet::cli::run_evaluate},
   };
   return table;
 }

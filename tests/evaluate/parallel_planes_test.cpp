@@ -1,0 +1,178 @@
+// Parallel planes with a common normal (evaluate/parallel_planes.h): exact recovery on
+// noise-free data, the analytic height gradient against central differences, the propagated
+// random uncertainty against Monte Carlo, and the robust weights against gross outliers.
+// Golden values are the construction parameters of the synthetic levels.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "core/error.h"
+#include "core/random.h"
+#include "evaluate/parallel_planes.h"
+#include "test_util.h"
+
+namespace tracemet {
+namespace {
+
+// Three levels of a staircase (strips 0.2 mm × 4 mm) at heights 0, 0.05, 0.35 mm, tilted and
+// moved by an arbitrary rigid transform.
+struct Synthetic {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<std::vector<std::size_t>> levels;
+  Eigen::Vector3d normal;
+  std::vector<double> heights = {0.0, 0.05, 0.35};
+};
+
+Synthetic make_levels(Rng& rng, double noise_mm, int per_level) {
+  Synthetic s;
+  const Eigen::Isometry3d pose =
+      Eigen::Translation3d(1.5, -2.0, 0.7) *
+      Eigen::AngleAxisd(0.3, Eigen::Vector3d(0.2, 1.0, 0.4).normalized());
+  s.normal = pose.linear() * Eigen::Vector3d::UnitZ();
+  s.levels.resize(s.heights.size());
+  for (std::size_t j = 0; j < s.heights.size(); ++j)
+    for (int t = 0; t < per_level; ++t) {
+      const double x = 0.5 * static_cast<double>(j) + 0.2 * rng.uniform();
+      const double y = 4.0 * rng.uniform();
+      s.levels[j].push_back(s.points.size());
+      s.points.push_back(pose * Eigen::Vector3d(x, y, s.heights[j] + noise_mm * rng.normal()));
+    }
+  return s;
+}
+
+TEST(ParallelPlanes, NoiseFreeLevelsAreRecoveredExactly) {
+  // Rounding of coordinates of order 1 mm: 1e-12 mm is ~1e4 ulps of margin.
+  constexpr double kExactTolMm = 1e-12;
+  Rng rng(test::seed_from_test_name());
+  const Synthetic s = make_levels(rng, 0.0, 200);
+  for (RobustLoss loss : {RobustLoss::kNone, RobustLoss::kHuber, RobustLoss::kTukey}) {
+    ParallelPlanesOptions o;
+    o.loss = loss;
+    const ParallelPlanesFit fit = fit_parallel_planes(s.points, s.levels, s.normal, o);
+    EXPECT_TRUE(fit.converged) << to_string(loss);
+    EXPECT_NEAR((fit.normal - s.normal).norm(), 0.0, kExactTolMm);
+    EXPECT_NEAR(fit.height(1, 0), 0.05, kExactTolMm);
+    EXPECT_NEAR(fit.height(2, 0), 0.35, kExactTolMm);
+    EXPECT_NEAR(fit.levels[2].rms_mm, 0.0, kExactTolMm);
+  }
+}
+
+TEST(ParallelPlanes, HeightGradientMatchesCentralDifferences) {
+  // Central differences with h = 1e-6 mm on a function of curvature ~1/mm: truncation ~1e-12,
+  // rounding ~1e-16/1e-6 = 1e-10 relative to gradients of order 1/n = 5e-3.
+  constexpr double kStepMm = 1e-6;
+  constexpr double kGradTol = 1e-7;
+  Rng rng(test::seed_from_test_name());
+  const Synthetic s = make_levels(rng, 0.002, 200);
+  std::vector<std::vector<double>> w(3);
+  for (auto& level : w)
+    for (int t = 0; t < 200; ++t) level.push_back(0.2 + 0.8 * rng.uniform());
+  const ParallelPlanesFit fit = fit_parallel_planes_weighted(s.points, s.levels, w, s.normal);
+  for (int j = 0; j < 3; ++j)
+    for (std::size_t t : {std::size_t{0}, std::size_t{17}, std::size_t{199}}) {
+      const std::size_t i = s.levels[j][t];
+      const Eigen::Vector3d g = fit.height_gradient(2, 0, j, w[j][t], s.points[i]);
+      for (int c = 0; c < 3; ++c) {
+        std::vector<Eigen::Vector3d> plus = s.points, minus = s.points;
+        plus[i][c] += kStepMm;
+        minus[i][c] -= kStepMm;
+        const double fd =
+            (fit_parallel_planes_weighted(plus, s.levels, w, s.normal).height(2, 0) -
+             fit_parallel_planes_weighted(minus, s.levels, w, s.normal).height(2, 0)) /
+            (2 * kStepMm);
+        EXPECT_NEAR(g[c], fd, kGradTol) << "level " << j << " point " << t << " axis " << c;
+      }
+    }
+}
+
+TEST(ParallelPlanesMonteCarlo, PropagatedUncertaintyMatchesTheSpread) {
+  // 400 trials: the relative standard error of a sample standard deviation is 1/√(2·399) =
+  // 3.5 %; 12 % is > 3σ.
+  constexpr int kTrials = 400;
+  constexpr double kRelTol = 0.12;
+  constexpr double kNoiseMm = 0.003;
+  Rng rng(test::seed_from_test_name());
+  const Synthetic s0 = make_levels(rng, 0.0, 300);
+  // Anisotropic per-point covariance: mostly along the normal, some in-plane.
+  const Eigen::Matrix3d cov = kNoiseMm * kNoiseMm *
+      (s0.normal * s0.normal.transpose() + 0.3 * Eigen::Matrix3d::Identity());
+  const Eigen::Matrix3d chol = cov.llt().matrixL();
+  const ParallelPlanesFit fit0 = fit_parallel_planes(s0.points, s0.levels, s0.normal,
+                                                     ParallelPlanesOptions{RobustLoss::kNone});
+  double var = 0;
+  for (int j = 0; j < 3; ++j)
+    for (const std::size_t i : s0.levels[j]) {
+      const Eigen::Vector3d g = fit0.height_gradient(2, 0, j, 1.0, s0.points[i]);
+      var += g.dot(cov * g);
+    }
+  double sum = 0, sum_sq = 0;
+  for (int trial = 0; trial < kTrials; ++trial) {
+    std::vector<Eigen::Vector3d> p = s0.points;
+    for (auto& x : p) x += chol * Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal());
+    const double h = fit_parallel_planes(p, s0.levels, s0.normal,
+                                         ParallelPlanesOptions{RobustLoss::kNone})
+                         .height(2, 0);
+    sum += h;
+    sum_sq += h * h;
+  }
+  const double mean = sum / kTrials;
+  const double sd = std::sqrt((sum_sq - kTrials * mean * mean) / (kTrials - 1));
+  std::printf("propagated u(h) = %.4f um, Monte Carlo sd = %.4f um\n", std::sqrt(var) * 1e3,
+              sd * 1e3);
+  EXPECT_NEAR(sd / std::sqrt(var), 1.0, kRelTol);
+  EXPECT_NEAR(mean, 0.35, 4 * sd / std::sqrt(kTrials));
+}
+
+TEST(ParallelPlanes, TukeyRejectsGrossOutliersThatBiasLeastSquares) {
+  // 5 % of the top level's points 20 µm high (a scratch or dust, seed 000 §6). Tukey must give
+  // the clean fit without those points: compared with the clean fit of all points, within 4×
+  // the standard deviation of dropping a fraction f of the points, u(h)·√(f/(1−f)), u(h)
+  // propagated from the noise along the normal (dominated by the common normal's tilt times the
+  // levels' lateral separation). Least squares must be biased by more than twice that.
+  constexpr double kNoiseMm = 0.0005;
+  constexpr int kOutliers = 50;
+  Rng rng(test::seed_from_test_name());
+  Synthetic s = make_levels(rng, kNoiseMm, 1000);
+  const ParallelPlanesFit clean =
+      fit_parallel_planes(s.points, s.levels, s.normal, ParallelPlanesOptions{RobustLoss::kNone});
+  double var = 0;
+  for (int j = 0; j < 3; ++j)
+    for (const std::size_t i : s.levels[j]) {
+      const double gn = clean.height_gradient(2, 0, j, 1.0, s.points[i]).dot(clean.normal);
+      var += gn * gn * kNoiseMm * kNoiseMm;
+    }
+  const double f = static_cast<double>(kOutliers) / 1000.0;
+  const double tol = 4 * std::sqrt(var) * std::sqrt(f / (1 - f));
+  for (int t = 0; t < kOutliers; ++t) s.points[s.levels[2][t]] += 0.020 * s.normal;
+  const ParallelPlanesFit ls =
+      fit_parallel_planes(s.points, s.levels, s.normal, ParallelPlanesOptions{RobustLoss::kNone});
+  const ParallelPlanesFit tukey = fit_parallel_planes(s.points, s.levels, s.normal);
+  const double h_clean = clean.height(2, 0);
+  std::printf("u(h) %.4f um, tolerance %.4f um; least squares %+.4f um, Tukey %+.4f um from the "
+              "clean fit (%d iterations)\n",
+              std::sqrt(var) * 1e3, tol * 1e3, (ls.height(2, 0) - h_clean) * 1e3,
+              (tukey.height(2, 0) - h_clean) * 1e3, tukey.iterations);
+  EXPECT_GT(std::abs(ls.height(2, 0) - h_clean), 2 * tol);
+  EXPECT_NEAR(tukey.height(2, 0), h_clean, tol);
+  EXPECT_TRUE(tukey.converged);
+  EXPECT_GE(tukey.levels[2].rejected, static_cast<std::size_t>(kOutliers));
+  EXPECT_LE(tukey.levels[2].rejected, static_cast<std::size_t>(kOutliers) + 10);  // + a few tails
+  EXPECT_GT(tukey.levels[2].pv_mm, 0.019);  // PV reports the outliers (all points)
+}
+
+TEST(ParallelPlanes, DegenerateInputIsANumericalError) {
+  std::vector<Eigen::Vector3d> line;
+  for (int i = 0; i < 50; ++i) line.emplace_back(0.01 * i, 0.0, 0.0);
+  std::vector<std::vector<std::size_t>> levels(1);
+  for (std::size_t i = 0; i < line.size(); ++i) levels[0].push_back(i);
+  EXPECT_THROW((void)fit_parallel_planes(line, levels, Eigen::Vector3d::UnitZ()), NumericalError);
+  std::vector<std::vector<std::size_t>> two = {{0, 1}};
+  EXPECT_THROW((void)fit_parallel_planes(line, two, Eigen::Vector3d::UnitZ()), NumericalError);
+  ParallelPlanesOptions bad;
+  bad.tuning_constant = 0;
+  EXPECT_THROW(bad.validate(), InputError);
+}
+
+}  // namespace
+}  // namespace tracemet
