@@ -1,6 +1,7 @@
 # Google Benchmark programs. Run e.g. build/bench/bench_stripe --benchmark_repetitions=5
 # (see bench/README.md for the measured numbers and the machine).
 add_executable(bench_stripe bench_stripe.cpp)
+target_include_directories(bench_stripe PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_stripe PRIVATE tracemet_stripe tracemet_core opencv_core
   opencv_imgproc benchmark::benchmark)
 

@@ -19,13 +19,11 @@
 #include <string>
 #include <vector>
 
-#ifdef __linux__
-#include <sched.h>
-#endif
-#include <unistd.h>
+#include <unistd.h>  // getpid
 
 #include "acquire/sim/sim_config.h"
 #include "acquire/sim/virtual_scanner.h"
+#include "bench/bench_timing.h"
 #include "core/random.h"
 #include "io/scan_dir.h"
 #include "triangulate/point_model.h"
@@ -35,25 +33,15 @@
 
 namespace {
 
+using tracemet::bench::pin_to_current_cpu;
+using tracemet::bench::timed;
+
 using namespace tracemet;
 
 constexpr int kPoints = 20000;
 constexpr int kScanFrames = 60;
 constexpr long long kMcTrials = 200000;
 
-double thread_seconds() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
-
-template <typename F>
-double timed(F&& f) {
-  f();
-  const double t0 = thread_seconds();
-  f();
-  return thread_seconds() - t0;
-}
 
 // The default simulator sensor (seed 000 system) with a Table 1-like covariance: u(m) from
 // u(M) = 2e-6, rank-2 unit-vector blocks with σ ≈ 3e-4 / 1e-4, u0/v0 0.1 px, d_p 1 µm.
@@ -205,18 +193,6 @@ void BM_MonteCarlo(benchmark::State& state) {
 BENCHMARK(BM_PointRatios)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ReconstructRatio)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MonteCarlo)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
-
-void pin_to_current_cpu() {
-#ifdef __linux__
-  const int cpu = sched_getcpu();
-  if (cpu >= 0) {
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    CPU_SET(cpu, &set);
-    sched_setaffinity(0, sizeof(set), &set);
-  }
-#endif
-}
 
 }  // namespace
 

@@ -23,17 +23,17 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
-
-#ifdef __linux__
-#include <sched.h>
-#endif
-#include <unistd.h>
+#include <unistd.h>  // isatty
 
 #include "core/random.h"
+#include "bench/bench_timing.h"
 #include "stripe/stripe.h"
 #include "stripe/stripe_internal.h"
 
 namespace {
+
+using tracemet::bench::pin_to_current_cpu;
+using tracemet::bench::timed;
 
 using tracemet::StripeMethod;
 using tracemet::StripeOptions;
@@ -188,20 +188,6 @@ std::uint64_t streaming_sum(const cv::Mat& img) {
   return sum_pixels(img.data, img.step[0], img.rows, img.cols);
 }
 
-double thread_seconds() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
-
-// Thread CPU seconds of the second of two back-to-back calls (the first warms the caches).
-template <typename F>
-double timed(F&& f) {
-  f();
-  const double t0 = thread_seconds();
-  f();
-  return thread_seconds() - t0;
-}
 
 void BM_StreamingSum(benchmark::State& state) {
   const cv::Mat& img = frame();
@@ -329,18 +315,6 @@ class RatioReporter : public benchmark::ConsoleReporter {
   std::map<std::string, double> mpix_;
   std::map<std::string, double> interleaved_;
 };
-
-void pin_to_current_cpu() {
-#ifdef __linux__
-  const int cpu = sched_getcpu();
-  if (cpu >= 0) {
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    CPU_SET(cpu, &set);
-    sched_setaffinity(0, sizeof(set), &set);
-  }
-#endif
-}
 
 }  // namespace
 
