@@ -4,6 +4,8 @@
 // estimate (centroid as is, gauss_fit.cpp, steger.cpp).
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <sstream>
 #include <vector>
@@ -168,46 +170,57 @@ ColumnEstimate ColumnEstimates::at(int u) const {
 }
 
 double pooled_read_noise_dn(const ColumnEstimates& estimates) {
-  thread_local std::vector<float> d;  // scratch reused across frames
-  // The valid flanks, compacted without a branch per column.
-  d.resize(static_cast<std::size_t>(estimates.size()));
-  std::size_t valid = 0;
-  for (int u = 0; u < estimates.size(); ++u) {
-    d[valid] = estimates.flank_abs_diff[u];
-    valid += estimates.flank_valid[u];
-  }
-  d.resize(valid);
-  if (d.empty()) return 0.0;
-  // Median (of every 4th column when there are many), then the mean of all columns below 4x
-  // the median: the mean keeps the estimator unbiased (E|Δ| is linear in σ), the cut drops
-  // flanks hit by another reflection or a defect.
+  const int cols = estimates.size();
+  const float* fad = estimates.flank_abs_diff.data();
+  const std::uint8_t* valid = estimates.flank_valid.data();
+  // Median of the valid columns (of every 4th column on wide images, unless that leaves fewer
+  // than 64), then the mean of all valid columns below 4x the median: the mean keeps the
+  // estimator unbiased (E|Δ| is linear in σ), the cut drops flanks hit by another reflection
+  // or a defect.
   thread_local std::vector<float> sub;
   sub.clear();
-  const std::size_t stride = d.size() > 256 ? 4 : 1;
-  for (std::size_t i = 0; i < d.size(); i += stride) sub.push_back(d[i]);
-  std::nth_element(sub.begin(), sub.begin() + sub.size() / 2, sub.end());
-  const double med = sub[sub.size() / 2];
-  const double cut = med > 0.0 ? 4.0 * med : std::numeric_limits<double>::infinity();
-  // Four partial sums: one chain of dependent double adds over every column was most of this
-  // function's time.
-  double part[4] = {0.0, 0.0, 0.0, 0.0};
-  int n = 0;
-  const std::size_t nd = d.size();
-  std::size_t i = 0;
-  for (; i + 4 <= nd; i += 4) {
-    for (int k = 0; k < 4; ++k) {
-      const float x = d[i + static_cast<std::size_t>(k)];
-      const bool in = x <= cut;
-      part[k] += in ? x : 0.0f;
-      n += in;
-    }
+  if (cols >= 1024)
+    for (int u = 0; u < cols; u += 4)
+      if (valid[u]) sub.push_back(fad[u]);
+  if (sub.size() < 64) {
+    sub.clear();
+    for (int u = 0; u < cols; ++u)
+      if (valid[u]) sub.push_back(fad[u]);
   }
-  for (; i < nd; ++i) {
-    const bool in = d[i] <= cut;
-    part[0] += in ? d[i] : 0.0f;
+  if (sub.empty()) return 0.0;
+  std::nth_element(sub.begin(), sub.begin() + sub.size() / 2, sub.end());
+  const float med = sub[sub.size() / 2];
+  // 4·med is exact in float, so the float comparison is the double one.
+  const float cut = med > 0.0f ? 4.0f * med : std::numeric_limits<float>::infinity();
+  // The masked sum, four columns at a time. The values are floats summed in double: for
+  // integer images each is a multiple of 1/(2·(flank - 1)) rounded to float, and their sum is
+  // exact in any order (the partial sums only make it fast).
+  typedef float F4 __attribute__((vector_size(16)));
+  typedef int I4 __attribute__((vector_size(16)));
+  typedef double D2 __attribute__((vector_size(16)));
+  D2 s01{}, s23{};
+  I4 count{};
+  const F4 cut4 = F4{} + cut;
+  int u = 0;
+  for (; u + 4 <= cols; u += 4) {
+    F4 x;
+    std::memcpy(&x, fad + u, sizeof(x));
+    std::int32_t bytes;  // the four flank_valid bytes, one per lane below
+    std::memcpy(&bytes, valid + u, sizeof(bytes));
+    const I4 v = (I4{} + bytes) & I4{0xff, 0xff00, 0xff0000, static_cast<int>(0xff000000u)};
+    const I4 in = (x <= cut4) & (v != 0);
+    const F4 xm = reinterpret_cast<F4>(reinterpret_cast<I4>(x) & in);
+    s01 += __builtin_convertvector(__builtin_shufflevector(xm, xm, 0, 1), D2);
+    s23 += __builtin_convertvector(__builtin_shufflevector(xm, xm, 2, 3), D2);
+    count -= in;
+  }
+  double sum = (s01[0] + s01[1]) + (s23[0] + s23[1]);
+  int n = (count[0] + count[1]) + (count[2] + count[3]);
+  for (; u < cols; ++u) {
+    const bool in = valid[u] && fad[u] <= cut;
+    sum += in ? fad[u] : 0.0f;
     n += in;
   }
-  const double sum = (part[0] + part[1]) + (part[2] + part[3]);
   // E|x1 - x2| = 2σ/√π for independent N(·, σ²) pixels.
   return n > 0 ? std::sqrt(M_PI) / 2.0 * sum / n : 0.0;
 }
@@ -257,6 +270,15 @@ void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate
   base::gate_columns(est, k, out);
 }
 
+EmitCounts emit_centroid_points(const ColumnEstimates& est, const GateConstants& k,
+                                StripePoint* out, StripeRejection* why, Isa isa) {
+#if defined(TRACEMET_STRIPE_HAVE_AVX2)
+  if (isa == Isa::kAvx2) return avx2::emit_centroid_points(est, k, out, why);
+#endif
+  (void)isa;
+  return base::emit_centroid_points(est, k, out, why);
+}
+
 namespace {
 
 std::vector<StripePoint> run(const PlaneView& view, const Context& ctx, StripeSummary* summary,
@@ -285,18 +307,32 @@ std::vector<StripePoint> run(const PlaneView& view, const Context& ctx, StripeSu
   if (rejections) rejections->assign(view.cols, StripeRejection::kNone);
 
   std::vector<StripePoint> points;
-  if (o.method != StripeMethod::kCentroid) points.reserve(view.cols);
   // SNR gate, σ and score of every column (stripe_internal.h). The gate: the amplitude (width
   // clamped to the accepted range) over the noise at the peak, and the windowed flux over its
   // own noise. The second rejects the single-pixel noise spikes that a narrow width would turn
   // into a large amplitude; for stripes wider than ~1 px it is the weaker of the two
   // (S/σ_S ≈ 1.02 sqrt(w) A/σ).
-  thread_local ColumnGate gate;
   GateConstants gk;
   gk.read_var = static_cast<float>(read_var);
   gk.gain = static_cast<float>(gain);
   gk.min_snr = static_cast<float>(o.min_snr);
-  gate_columns(est, gk, &gate, isa);
+  int count[5] = {};  // per StripeRejection value
+  static_assert(static_cast<int>(StripeRejection::kFit) == 4, "count[] covers every value");
+  // The centroid path, for every column of every frame: the gate and the points in one vector
+  // kernel that stores whole points (stripe_internal.h).
+  if (o.method == StripeMethod::kCentroid) {
+    points.resize(static_cast<std::size_t>(view.cols));  // trimmed to the accepted ones below
+    const EmitCounts c = emit_centroid_points(est, gk, points.data(),
+                                              rejections ? rejections->data() : nullptr, isa);
+    points.resize(static_cast<std::size_t>(c.written));
+    for (int r = 0; r < 5; ++r) count[r] = c.by_rejection[r];
+    s.saturated = c.saturated;
+  }
+  thread_local ColumnGate gate;
+  if (o.method != StripeMethod::kCentroid) {
+    points.reserve(view.cols);
+    gate_columns(est, gk, &gate, isa);
+  }
   // snr² = x² / var, +inf when noise-free.
   auto snr2_of = [](double x, double var) {
     return var > 0.0 ? x * x / var : std::numeric_limits<double>::infinity();
@@ -312,39 +348,6 @@ std::vector<StripePoint> run(const PlaneView& view, const Context& ctx, StripeSu
     const float q = gate.quality[u];
     return saturated ? 0.5 * q : static_cast<double>(q);
   };
-  int count[5] = {};  // per StripeRejection value
-  static_assert(static_cast<int>(StripeRejection::kFit) == 4, "count[] covers every value");
-  // The centroid path, for every column of every frame: no per-method dispatch, and each
-  // field stored straight into the output (building a StripePoint and copying it made the
-  // copy's vector loads wait on the field stores: ~20 cycles a point, a quarter of the frame).
-  if (o.method == StripeMethod::kCentroid) {
-    points.resize(static_cast<std::size_t>(view.cols));  // trimmed to the accepted ones below
-    StripePoint* out = points.data();
-    std::size_t n = 0;
-    for (int u = 0; u < view.cols; ++u) {
-      StripeRejection why = est.rejection[u];
-      if (why == StripeRejection::kNone) {
-        if (gate.pass[u]) {
-          const bool saturated = est.saturated[u] != 0;
-          StripePoint& p = out[n++];
-          p.u = static_cast<double>(u);
-          p.v = est.v[u];
-          p.sigma_px = gate.sigma_px[u];
-          p.width_px = est.width_px[u];
-          p.peak_dn = est.amplitude_dn[u];
-          p.background_dn = est.background_dn[u];
-          p.saturated = saturated;
-          p.quality = quality2(u, saturated);
-          s.saturated += saturated;
-        } else {
-          why = StripeRejection::kLowSnr;
-        }
-      }
-      ++count[static_cast<int>(why)];
-      if (rejections) (*rejections)[u] = why;
-    }
-    points.resize(n);
-  }
   for (int u = 0; o.method != StripeMethod::kCentroid && u < view.cols; ++u) {
     StripeRejection why = est.rejection[u];
     if (why == StripeRejection::kNone && !gate.pass[u]) why = StripeRejection::kLowSnr;

@@ -125,6 +125,17 @@ struct ColumnGate {
   std::vector<float> sigma_px, quality;
 };
 
+// The centroid path's output: the gate above for every column of `est`, and the points of the
+// accepted columns (est.rejection kNone and the gate passed) written in column order, with
+// u = column, v, sigma_px, width_px, peak_dn = amplitude_dn, background_dn, saturated and
+// quality (halved when saturated). `out` has room for est.size() points; `why` (may be null)
+// gets every column's final rejection (kLowSnr where only the gate failed).
+struct EmitCounts {
+  int by_rejection[5] = {};  // columns per StripeRejection value (kNone = points written)
+  int saturated = 0;         // saturated points written
+  int written = 0;
+};
+
 // The vector kernels (peak search, window centroid, gate) exist for the build's baseline ISA and,
 // on x86-64 with GCC, for AVX2; both give identical results. extract_stripe uses best_isa().
 enum class Isa { kBase, kAvx2 };
@@ -142,6 +153,8 @@ void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& p
                      const Context& ctx, ColumnEstimates* out, Isa isa);
 // The SNR gate above for every column of `est`: `out` gets est.size() entries.
 void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out, Isa isa);
+[[nodiscard]] EmitCounts emit_centroid_points(const ColumnEstimates& est, const GateConstants& k,
+                                              StripePoint* out, StripeRejection* why, Isa isa);
 
 // The per-ISA implementations behind the two functions above.
 namespace base {
@@ -149,12 +162,16 @@ void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks);
 void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
                      const Context& ctx, ColumnEstimates* out);
 void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out);
+EmitCounts emit_centroid_points(const ColumnEstimates& est, const GateConstants& k,
+                                StripePoint* out, StripeRejection* why);
 }  // namespace base
 namespace avx2 {
 void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks);
 void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
                      const Context& ctx, ColumnEstimates* out);
 void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out);
+EmitCounts emit_centroid_points(const ColumnEstimates& est, const GateConstants& k,
+                                StripePoint* out, StripeRejection* why);
 }  // namespace avx2
 
 // Robust pooled read noise (DN) from the flank estimates of the columns; 0 if none is valid.

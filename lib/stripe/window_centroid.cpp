@@ -30,6 +30,7 @@
 // 1-lane path by rounding and by the iteration path (a few 0.001 px, see kCentreTolPx).
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <limits>
@@ -692,10 +693,15 @@ BlockStats run_block(const PlaneView& im, int u0, int base, int J, const int* st
   const float* prefix_f = reinterpret_cast<const float*>(prefix);
   const float kNoRow = 1e9f;
   for (int it = 0; it < max_it; ++it) {
+    // Slices without an active lane are left alone (after the first window usually all but
+    // one of a block's slices have converged).
+    bool live[Q];
+    for (int q = 0; q < Q; ++q) live[q] = mbits(act[q]) != 0;
     // Window rows [a, b] and the border / span checks, vectorised.
     V va{}, vbr{}, vh{};
     int border_bits = 0, span_bits = 0;
     for (int q = 0; q < Q; ++q) {
+      if (!live[q]) continue;
       const S h = sbc<S>(kw) * sl(we, q), cq = sl(c, q);
       const S a = sceil(cq - h - 0.5f), b = sfloor(cq + h + 0.5f);
       const M out_of_range = mor(a < sbc<S>(a_min), b > sbc<S>(b_max));
@@ -717,6 +723,7 @@ BlockStats run_block(const PlaneView& im, int u0, int base, int J, const int* st
     V vb{};
     float ulo_f = kNoRow, uhi_f = -kNoRow, ilo_f = -kNoRow, ihi_f = kNoRow;
     for (int q = 0; q < Q; ++q) {
+      if (!live[q]) continue;
       const M on = sl(vh, q) >= S{};
       const S a = msel(on, sl(va, q), sbc<S>(static_cast<float>(flank)));
       const S b = msel(on, sl(vbr, q), sbc<S>(static_cast<float>(flank)));
@@ -741,6 +748,7 @@ BlockStats run_block(const PlaneView& im, int u0, int base, int J, const int* st
 
     V s0{}, s1{}, s2{};
     for (int q = 0; q < Q; ++q) {
+      if (!live[q]) continue;
       const S cq = sl(c, q), hq = sl(vh, q) + 0.5f, bq = sl(vb, q);
       S a0{}, a1{}, a2{};
       S y = sbc<S>(static_cast<float>(ulo)) - cq;  // row - centre, stepped by one per row
@@ -768,8 +776,9 @@ BlockStats run_block(const PlaneView& im, int u0, int base, int J, const int* st
     }
 
     // Width from the truncation table.
-    V vt;
+    V vt{};
     for (int q = 0; q < Q; ++q) {
+      if (!live[q]) continue;
       const S inv_s = sbc<S>(1.0f) / smax(sl(s0, q), sbc<S>(1e-30f));
       const S dc = sl(s1, q) * inv_s;
       const S h = sl(vh, q);
@@ -781,6 +790,7 @@ BlockStats run_block(const PlaneView& im, int u0, int base, int J, const int* st
     const bool frozen = it >= kWidthIterations;
     int fit_bits = 0, width_bits = 0, any_active = 0;
     for (int q = 0; q < Q; ++q) {
+      if (!live[q]) continue;
       const S h = sl(vh, q), S0 = sl(s0, q), w = sl(we, q);
       const M bad = mand(act[q], mnot(S0 > S{}));  // no positive flux (or NaN)
       fit_bits |= mbits(bad) << (kVecLanes * q);
@@ -1022,33 +1032,148 @@ void run_all(const PlaneView& im, const std::vector<std::uint16_t>& peaks, const
   }
 }
 
+// The SNR gate of the slice of columns u.. (one native vector, or one column for S = float),
+// as stripe_internal.h states it: sigma and quality, and the lanes that pass.
+template <typename S>
+inline Mask<std::is_same_v<S, float> ? 1 : kLanes> gate_slice(const ColumnEstimates& est, int u,
+                                                              const GateConstants& k, S* sigma,
+                                                              S* quality) {
+  const S rv = sbc<S>(k.read_var), gain = sbc<S>(k.gain), zero{}, one = sbc<S>(1.0f);
+  const S min_snr = sbc<S>(k.min_snr), min_snr2 = sbc<S>(k.min_snr * k.min_snr);
+  auto load = [u](const std::vector<float>& a) {
+    S x;
+    std::memcpy(&x, a.data() + u, sizeof(S));
+    return x;
+  };
+  const S amp = load(est.amplitude_dn), flux = load(est.flux_dn);
+  const S var_amp = rv + gain * smax(amp, zero);
+  const S var_flux = rv * load(est.sum_m2) + gain * smax(flux, zero);
+  const auto pass = mand(amp > zero, mand(amp * amp >= min_snr2 * var_amp,
+                                          flux * flux >= min_snr2 * var_flux));
+  *sigma = ssqrt(smax(rv * load(est.sum_a2) + gain * load(est.sum_a2s), zero));
+  const S inv = smax(var_amp * load(est.inv_amplitude2), var_flux * load(est.inv_flux2));
+  *quality = smin(smax(one - min_snr * ssqrt(inv), zero), one);
+  return pass;
+}
+
 // The SNR gate of columns u0..u0+N-1 (stripe_internal.h).
 template <int N>
 void gate_block(const ColumnEstimates& est, int u0, const GateConstants& k, ColumnGate* out) {
   using S = Slice<N>;
   constexpr int step = N == 1 ? 1 : kVecLanes;
-  const S rv = sbc<S>(k.read_var), gain = sbc<S>(k.gain), zero{}, one = sbc<S>(1.0f);
-  const S min_snr = sbc<S>(k.min_snr), min_snr2 = sbc<S>(k.min_snr * k.min_snr);
   for (int q = 0; q < kSlices<N>; ++q) {
     const int u = u0 + q * step;
-    auto load = [u](const std::vector<float>& a) {
-      S x;
-      std::memcpy(&x, a.data() + u, sizeof(S));
-      return x;
-    };
-    const S amp = load(est.amplitude_dn), flux = load(est.flux_dn);
-    const S var_amp = rv + gain * smax(amp, zero);
-    const S var_flux = rv * load(est.sum_m2) + gain * smax(flux, zero);
-    const auto pass = mand(amp > zero, mand(amp * amp >= min_snr2 * var_amp,
-                                            flux * flux >= min_snr2 * var_flux));
-    const S sigma = ssqrt(smax(rv * load(est.sum_a2) + gain * load(est.sum_a2s), zero));
-    const S inv = smax(var_amp * load(est.inv_amplitude2), var_flux * load(est.inv_flux2));
-    const S quality = smin(smax(one - min_snr * ssqrt(inv), zero), one);
+    S sigma, quality;
+    const int bits = mbits(gate_slice(est, u, k, &sigma, &quality));
     std::memcpy(out->sigma_px.data() + u, &sigma, sizeof(S));
     std::memcpy(out->quality.data() + u, &quality, sizeof(S));
-    const int bits = mbits(pass);
     for (int i = 0; i < step; ++i) out->pass[u + i] = static_cast<std::uint8_t>((bits >> i) & 1);
   }
+}
+
+// ---- The centroid path's points (emit_centroid_points in stripe_internal.h).
+// A slice whose columns are all accepted is turned from one vector per field into whole
+// points in registers (a transpose of half-slices of W = kVecLanes / 2 points by 8 fields) and
+// stored a point at a time; the other slices are written field by field. Building a
+// StripePoint and copying it made the copy's loads wait on the narrower field stores (failed
+// store forwarding), and the per-column scalar loop was ~60 instructions a point.
+static_assert(std::is_trivially_copyable_v<StripePoint> && sizeof(StripePoint) == 64 &&
+                  offsetof(StripePoint, u) == 0 && offsetof(StripePoint, v) == 8 &&
+                  offsetof(StripePoint, sigma_px) == 16 && offsetof(StripePoint, width_px) == 24 &&
+                  offsetof(StripePoint, peak_dn) == 32 &&
+                  offsetof(StripePoint, background_dn) == 40 &&
+                  offsetof(StripePoint, saturated) == 48 && offsetof(StripePoint, quality) == 56,
+              "emit_centroid_points stores StripePoints as 8 doubles");
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the saturated flag is the low byte");
+// Lane masks (-1 / 0) of the bytes p[0 .. kVecLanes) that are not 0.
+inline Iv nonzero_bytes(const std::uint8_t* p) {
+#if defined(TRACEMET_STRIPE_AVX2)
+  const __m256i x = _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)));
+  return reinterpret_cast<Iv>(x) != 0;
+#elif defined(__SSE2__)
+  std::int32_t w;
+  std::memcpy(&w, p, sizeof(w));
+  const __m128i z = _mm_setzero_si128();
+  const __m128i x = _mm_unpacklo_epi16(_mm_unpacklo_epi8(_mm_cvtsi32_si128(w), z), z);
+  return reinterpret_cast<Iv>(x) != 0;
+#else
+  Iv r;
+  for (int l = 0; l < kVecLanes; ++l) r[l] = p[l] != 0 ? -1 : 0;
+  return r;
+#endif
+}
+#if defined(TRACEMET_STRIPE_AVX2)
+// Points u..u+7 from the field vectors: two groups of 4, each 8 fields x 4 points transposed
+// in registers (4 x 4 double transposes) and stored as two 32-byte halves per point.
+inline void store_slice_points(int u, const double* v, Fv sigma, Fv width, Fv peak,
+                               Fv background, Iv sat, Fv quality, StripePoint* out) {
+  const __m256 fs = reinterpret_cast<__m256>(sigma), fw = reinterpret_cast<__m256>(width),
+               fp = reinterpret_cast<__m256>(peak), fb = reinterpret_cast<__m256>(background),
+               fq = reinterpret_cast<__m256>(quality);
+  const __m256i is = reinterpret_cast<__m256i>(sat);
+  const __m256d half = _mm256_set1_pd(0.5), one = _mm256_set1_pd(1.0);
+  const __m256i bit = _mm256_set1_epi64x(1);
+  auto transpose_store = [](__m256d a, __m256d b, __m256d c, __m256d d, double* o) {
+    const __m256d t0 = _mm256_unpacklo_pd(a, b), t1 = _mm256_unpackhi_pd(a, b);
+    const __m256d t2 = _mm256_unpacklo_pd(c, d), t3 = _mm256_unpackhi_pd(c, d);
+    _mm256_storeu_pd(o, _mm256_permute2f128_pd(t0, t2, 0x20));       // point 0
+    _mm256_storeu_pd(o + 8, _mm256_permute2f128_pd(t1, t3, 0x20));   // point 1
+    _mm256_storeu_pd(o + 16, _mm256_permute2f128_pd(t0, t2, 0x31));  // point 2
+    _mm256_storeu_pd(o + 24, _mm256_permute2f128_pd(t1, t3, 0x31));  // point 3
+  };
+  for (int h = 0; h < 2; ++h) {
+    auto cvt = [h](__m256 x) {
+      return _mm256_cvtps_pd(h == 0 ? _mm256_castps256_ps128(x) : _mm256_extractf128_ps(x, 1));
+    };
+    const __m128i iota = _mm_add_epi32(_mm_set1_epi32(u + 4 * h), _mm_setr_epi32(0, 1, 2, 3));
+    const __m256i sat_q = _mm256_cvtepi32_epi64(h == 0 ? _mm256_castsi256_si128(is)
+                                                      : _mm256_extracti128_si256(is, 1));
+    const __m256d sat_d = _mm256_castsi256_pd(_mm256_and_si256(sat_q, bit));  // bool byte 1
+    const __m256d q = _mm256_mul_pd(cvt(fq), _mm256_blendv_pd(one, half,
+                                                              _mm256_castsi256_pd(sat_q)));
+    double* o = reinterpret_cast<double*>(out + 4 * h);
+    transpose_store(_mm256_cvtepi32_pd(iota), _mm256_loadu_pd(v + 4 * h), cvt(fs), cvt(fw), o);
+    transpose_store(cvt(fp), cvt(fb), sat_d, q, o + 4);
+  }
+}
+#elif defined(__SSE2__)
+// Points u..u+3 from the field vectors: pairs of fields x 2 points transposed in registers.
+inline void store_slice_points(int u, const double* v, Fv sigma, Fv width, Fv peak,
+                               Fv background, Iv sat, Fv quality, StripePoint* out) {
+  const __m128 fs = reinterpret_cast<__m128>(sigma), fw = reinterpret_cast<__m128>(width),
+               fp = reinterpret_cast<__m128>(peak), fb = reinterpret_cast<__m128>(background),
+               fq = reinterpret_cast<__m128>(quality);
+  const __m128i is = reinterpret_cast<__m128i>(sat);
+  for (int h = 0; h < 2; ++h) {
+    auto cvt = [h](__m128 x) { return _mm_cvtps_pd(h == 0 ? x : _mm_movehl_ps(x, x)); };
+    const __m128i ih = h == 0 ? is : _mm_unpackhi_epi64(is, is);
+    const __m128i sat_q = _mm_unpacklo_epi32(ih, ih);  // -1 / 0 in both halves of each lane
+    const __m128d sat_d = _mm_castsi128_pd(_mm_and_si128(sat_q, _mm_set_epi32(0, 1, 0, 1)));
+    const __m128d scale = _mm_or_pd(_mm_and_pd(_mm_castsi128_pd(sat_q), _mm_set1_pd(0.5)),
+                                    _mm_andnot_pd(_mm_castsi128_pd(sat_q), _mm_set1_pd(1.0)));
+    const __m128d q = _mm_mul_pd(cvt(fq), scale);
+    const __m128d f[8] = {_mm_cvtepi32_pd(_mm_add_epi32(_mm_set1_epi32(u + 2 * h),
+                                                        _mm_setr_epi32(0, 1, 0, 0))),
+                          _mm_loadu_pd(v + 2 * h), cvt(fs), cvt(fw), cvt(fp), cvt(fb), sat_d, q};
+    double* o = reinterpret_cast<double*>(out + 2 * h);
+    for (int g = 0; g < 4; ++g) {
+      _mm_storeu_pd(o + 2 * g, _mm_unpacklo_pd(f[2 * g], f[2 * g + 1]));      // point 0
+      _mm_storeu_pd(o + 8 + 2 * g, _mm_unpackhi_pd(f[2 * g], f[2 * g + 1]));  // point 1
+    }
+  }
+}
+#endif
+// One point field by field (the slices with rejected columns, and the last columns).
+inline void store_point(StripePoint* p, int u, double v, float sigma, float width, float peak,
+                        float background, bool saturated, float quality) {
+  p->u = static_cast<double>(u);
+  p->v = v;
+  p->sigma_px = sigma;
+  p->width_px = width;
+  p->peak_dn = peak;
+  p->background_dn = background;
+  p->saturated = saturated;
+  p->quality = saturated ? 0.5 * static_cast<double>(quality) : static_cast<double>(quality);
 }
 
 }  // namespace
@@ -1061,6 +1186,77 @@ void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate
   int u = 0;
   for (; u + kLanes <= n; u += kLanes) gate_block<kLanes>(est, u, k, out);
   for (; u < n; ++u) gate_block<1>(est, u, k, out);
+}
+
+EmitCounts emit_centroid_points(const ColumnEstimates& est, const GateConstants& k,
+                                StripePoint* out, StripeRejection* why) {
+  static_assert(sizeof(StripeRejection) == sizeof(int), "rejections are handled as ints");
+  constexpr int kNone = static_cast<int>(StripeRejection::kNone);
+  constexpr int kLowSnr = static_cast<int>(StripeRejection::kLowSnr);
+  EmitCounts c;
+  const int n = est.size();
+  // Local pointers: the stores through `out` could otherwise alias the vectors' own pointers.
+  const int* rejection = reinterpret_cast<const int*>(est.rejection.data());
+  const double* v = est.v.data();
+  const float *width_px = est.width_px.data(), *amplitude = est.amplitude_dn.data(),
+              *background_dn = est.background_dn.data();
+  const std::uint8_t* saturated = est.saturated.data();
+  int* why_out = reinterpret_cast<int*>(why);
+  int w = 0;  // points written
+  int u = 0;
+  constexpr int kAll = (1 << kVecLanes) - 1;
+  for (; u + kVecLanes <= n; u += kVecLanes) {
+    Fv sigma, quality;
+    const Iv pass = gate_slice(est, u, k, &sigma, &quality);
+    const Iv rej = load_ints<kLanes>(rejection + u);
+    const Iv none = rej == kNone;
+    const Iv accepted = pass & none;
+    const Iv sat = nonzero_bytes(saturated + u);
+    const int acc_bits = mbits(accepted);
+    c.saturated += __builtin_popcount(static_cast<unsigned>(mbits(sat & accepted)));
+    const Iv final_why = isel(accepted, ibc<kLanes>(kNone), isel(none, ibc<kLanes>(kLowSnr), rej));
+    if (why_out) std::memcpy(why_out + u, &final_why, sizeof(Iv));
+#if defined(__SSE2__)
+    if (acc_bits == kAll) {
+      c.by_rejection[kNone] += kVecLanes;
+      Fv width, peak, background;
+      std::memcpy(&width, width_px + u, sizeof(Fv));
+      std::memcpy(&peak, amplitude + u, sizeof(Fv));
+      std::memcpy(&background, background_dn + u, sizeof(Fv));
+      store_slice_points(u, v + u, sigma, width, peak, background, sat, quality, out + w);
+      w += kVecLanes;
+      continue;
+    }
+#endif
+    int why_lanes[kVecLanes];
+    std::memcpy(why_lanes, &final_why, sizeof(Iv));
+    for (int l = 0; l < kVecLanes; ++l) ++c.by_rejection[why_lanes[l]];
+    if (acc_bits == 0) continue;
+    float sigma_l[kVecLanes], quality_l[kVecLanes];
+    std::memcpy(sigma_l, &sigma, sizeof(Fv));
+    std::memcpy(quality_l, &quality, sizeof(Fv));
+    for (int l = 0; l < kVecLanes; ++l) {
+      if (!((acc_bits >> l) & 1)) continue;
+      const int x = u + l;
+      store_point(out + w++, x, v[x], sigma_l[l], width_px[x], amplitude[x], background_dn[x],
+                  sat[l] != 0, quality_l[l]);
+    }
+  }
+  for (; u < n; ++u) {
+    float sigma, quality;
+    const bool pass = gate_slice(est, u, k, &sigma, &quality);
+    int r = rejection[u];
+    if (r == kNone && !pass) r = kLowSnr;
+    if (why_out) why_out[u] = r;
+    ++c.by_rejection[r];
+    if (r != kNone) continue;
+    const bool sat = saturated[u] != 0;
+    c.saturated += sat;
+    store_point(out + w++, u, v[u], sigma, width_px[u], amplitude[u], background_dn[u], sat,
+                quality);
+  }
+  c.written = w;
+  return c;
 }
 
 void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,

@@ -202,6 +202,95 @@ TEST(StripeKernels, IsaVariantsAgreeExactly) {
   }
 }
 
+// emit_centroid_points (the centroid path's gate + output kernel, which writes whole points
+// from transposed vectors) against the straightforward per-column assembly from gate_columns
+// and the window estimates, on a frame with accepted, low-SNR, saturated and non-stripe
+// columns and a width that leaves a remainder after the vector slices; every field exact.
+TEST(StripeKernels, CentroidPointsMatchThePerColumnAssembly) {
+  Rng rng(test::seed_from_test_name());
+  SynthStripe spec;
+  spec.rows = 80;
+  spec.cols = 333;
+  spec.v0 = 30.0;
+  spec.slope = 0.04;
+  spec.width_px = 1.4;
+  spec.depth = CV_8U;
+  spec.amplitude_dn = 150;
+  spec.background_dn = 10;
+  spec.max_dn = 255;
+  spec.read_noise_dn = 3;
+  cv::Mat img = test::render_stripe(spec, rng);
+  SynthStripe bright = spec;
+  bright.amplitude_dn = 400;  // clipped at 255: saturated points
+  const cv::Mat sat_img = test::render_stripe(bright, rng);
+  sat_img.colRange(200, 231).copyTo(img.colRange(200, 231));
+  SynthStripe dark = spec;
+  dark.amplitude_dn = 6;  // below min_snr: kLowSnr (or a failed fit)
+  const cv::Mat dark_img = test::render_stripe(dark, rng);
+  dark_img.colRange(100, 141).copyTo(img.colRange(100, 141));
+  const stripe_detail::PlaneView v = stripe_detail::plane_view(img);
+  const stripe_detail::Context ctx = stripe_detail::make_context(StripeOptions{}, 255.0);
+  stripe_detail::GateConstants k;
+  k.read_var = 9.0f;
+  k.gain = 0.0f;
+  k.min_snr = static_cast<float>(StripeOptions{}.min_snr);
+  int saturated_seen = 0, low_snr_seen = 0;
+  for (auto isa : {stripe_detail::Isa::kBase, stripe_detail::Isa::kAvx2}) {
+    if (!stripe_detail::isa_available(isa)) continue;
+    std::vector<std::uint16_t> peaks;
+    stripe_detail::find_peak_rows(v, &peaks, isa);
+    stripe_detail::ColumnEstimates est;
+    stripe_detail::window_centroid(v, peaks, ctx, &est, isa);
+    stripe_detail::ColumnGate gate;
+    stripe_detail::gate_columns(est, k, &gate, isa);
+    std::vector<StripePoint> expected;
+    std::vector<StripeRejection> expected_why(est.size());
+    int expected_counts[5] = {}, expected_saturated = 0;
+    for (int u = 0; u < est.size(); ++u) {
+      StripeRejection why = est.rejection[u];
+      if (why == StripeRejection::kNone && !gate.pass[u]) why = StripeRejection::kLowSnr;
+      expected_why[u] = why;
+      ++expected_counts[static_cast<int>(why)];
+      if (why != StripeRejection::kNone) continue;
+      StripePoint p;
+      p.u = u;
+      p.v = est.v[u];
+      p.sigma_px = gate.sigma_px[u];
+      p.width_px = est.width_px[u];
+      p.peak_dn = est.amplitude_dn[u];
+      p.background_dn = est.background_dn[u];
+      p.saturated = est.saturated[u] != 0;
+      p.quality = p.saturated ? 0.5 * gate.quality[u] : static_cast<double>(gate.quality[u]);
+      expected_saturated += p.saturated;
+      expected.push_back(p);
+    }
+    std::vector<StripePoint> got(static_cast<std::size_t>(est.size()));
+    std::vector<StripeRejection> why(est.size(), StripeRejection::kFit);
+    const stripe_detail::EmitCounts c =
+        stripe_detail::emit_centroid_points(est, k, got.data(), why.data(), isa);
+    ASSERT_EQ(c.written, static_cast<int>(expected.size()));
+    EXPECT_EQ(c.saturated, expected_saturated);
+    for (int r = 0; r < 5; ++r) EXPECT_EQ(c.by_rejection[r], expected_counts[r]) << r;
+    EXPECT_EQ(why, expected_why);
+    for (int i = 0; i < c.written; ++i) {
+      const StripePoint &a = got[i], &b = expected[i];
+      EXPECT_EQ(a.u, b.u) << i;
+      EXPECT_EQ(a.v, b.v) << i;
+      EXPECT_EQ(a.sigma_px, b.sigma_px) << i;
+      EXPECT_EQ(a.width_px, b.width_px) << i;
+      EXPECT_EQ(a.peak_dn, b.peak_dn) << i;
+      EXPECT_EQ(a.background_dn, b.background_dn) << i;
+      EXPECT_EQ(a.saturated, b.saturated) << i;
+      EXPECT_EQ(a.quality, b.quality) << i;
+    }
+    saturated_seen = expected_saturated;
+    low_snr_seen = expected_counts[static_cast<int>(StripeRejection::kLowSnr)];
+  }
+  // The frame exercises what it is meant to (the path with rejected lanes and saturation).
+  EXPECT_GT(saturated_seen, 20);
+  EXPECT_GT(low_snr_seen + 0, 0);
+}
+
 TEST(StripeRejections, BorderWidthAndCountsAddUp) {
   Rng rng(test::seed_from_test_name());
   SynthStripe spec;
