@@ -15,5 +15,12 @@ target_include_directories(bench_point_uncertainty PRIVATE ${PROJECT_SOURCE_DIR}
 target_link_libraries(bench_point_uncertainty PRIVATE tracemet_sim tracemet_triangulate
   tracemet_uncertainty benchmark::benchmark)
 
+add_executable(bench_step_evaluation bench_step_evaluation.cpp)
+target_include_directories(bench_step_evaluation PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(bench_step_evaluation PRIVATE TRACEMET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(bench_step_evaluation PRIVATE tracemet_sim tracemet_triangulate
+  tracemet_evaluate benchmark::benchmark)
+
 # `cmake --build <dir> --target bench` builds every benchmark program.
-add_custom_target(bench DEPENDS bench_stripe bench_calibrate bench_point_uncertainty)
+add_custom_target(bench DEPENDS bench_stripe bench_calibrate bench_point_uncertainty
+  bench_step_evaluation)

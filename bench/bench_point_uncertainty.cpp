@@ -23,6 +23,7 @@
 
 #include "acquire/sim/sim_config.h"
 #include "acquire/sim/virtual_scanner.h"
+#include "bench/bench_sensor.h"
 #include "bench/bench_timing.h"
 #include "core/random.h"
 #include "io/scan_dir.h"
@@ -33,6 +34,7 @@
 
 namespace {
 
+using tracemet::bench::bench_sensor;
 using tracemet::bench::pin_to_current_cpu;
 using tracemet::bench::timed;
 
@@ -42,23 +44,6 @@ constexpr int kPoints = 20000;
 constexpr int kScanFrames = 60;
 constexpr long long kMcTrials = 200000;
 
-
-// The default simulator sensor (seed 000 system) with a Table 1-like covariance: u(m) from
-// u(M) = 2e-6, rank-2 unit-vector blocks with σ ≈ 3e-4 / 1e-4, u0/v0 0.1 px, d_p 1 µm.
-SheetOfLightSensor bench_sensor(const std::string& preset) {
-  SheetOfLightSensor s =
-      sensor_from_json(sim::truth_calibration_json(sim::preset_sim_config(preset)), preset);
-  const int n_cam = num_params(s.camera.model);
-  s.covariance = Eigen::MatrixXd::Zero(n_cam + 7, n_cam + 7);
-  for (int i = 0; i < n_cam; ++i) s.covariance(i, i) = 1e-2 * std::pow(1e-2 * s.camera.params[i], 2) + 1e-14;
-  const Eigen::Vector3d& np = s.laser_plane_in_cam.normal;
-  const Eigen::Vector3d& nd = s.stage_direction_in_cam;
-  s.covariance.block<3, 3>(n_cam, n_cam) = 1e-7 * (Eigen::Matrix3d::Identity() - np * np.transpose());
-  s.covariance(n_cam + 3, n_cam + 3) = 1e-6;
-  s.covariance.block<3, 3>(n_cam + 4, n_cam + 4) =
-      1e-8 * (Eigen::Matrix3d::Identity() - nd * nd.transpose());
-  return s;
-}
 
 struct StripeSample {
   Eigen::Vector2d uv;
