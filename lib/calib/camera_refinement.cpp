@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <ctime>
+#include <limits>
 #include <sstream>
 
 #include "calib/ceres_setup.h"
@@ -62,6 +63,81 @@ class ScaledSubsetManifold final : public ceres::Manifold {
   std::vector<int> free_;
   std::vector<double> scale_;
 };
+
+// Linearisation check (camera_refinement.h): the largest factor by which the cost change at
+// one standard deviation along an axis of the covariance may differ from the quadratic
+// model's s0²/2. Between the worst well-posed set measured (4.5) and the best ill-posed one
+// (230, the Scheimpflug tilt with tangential terms; 50 synthetic sets each of 8 and 15
+// views). Exact data (σ below kMinCheckedSigmaPx) leave nothing to check: the 1σ steps would
+// be below the rounding of the residuals.
+constexpr double kMaxCostRatio = 10.0;
+constexpr double kMinCheckedSigmaPx = 1e-6;
+
+struct AxisCheck {
+  double ratio = 1.0;    // cost change / (s0²/2) at the worse of ±1σ; inf: no value
+  Eigen::VectorXd step;  // the 1σ step along that axis, tangent coordinates
+};
+
+// The axis of the covariance s0²·(JᵀJ)⁻¹ (tangent coordinates of `blocks`, in order) whose
+// cost change at ±1σ departs most from the quadratic model, and that change.
+AxisCheck worst_axis(ceres::Problem* problem, const std::vector<double*>& blocks, double s0_sq) {
+  ceres::Problem::EvaluateOptions eval;
+  eval.parameter_blocks = blocks;
+  eval.num_threads = 1;
+  double cost0 = 0;
+  ceres::CRSMatrix crs;
+  if (!problem->Evaluate(eval, &cost0, nullptr, nullptr, &crs))
+    throw NumericalError("camera calibration: the Jacobian cannot be evaluated at the solution");
+  Eigen::MatrixXd jac = Eigen::MatrixXd::Zero(crs.num_rows, crs.num_cols);
+  for (int r = 0; r < crs.num_rows; ++r)
+    for (int k = crs.rows[r]; k < crs.rows[r + 1]; ++k) jac(r, crs.cols[k]) = crs.values[k];
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(jac.transpose() * jac);
+
+  std::vector<std::vector<double>> saved;
+  for (double* b : blocks) saved.emplace_back(b, b + problem->ParameterBlockSize(b));
+  // Cost at the solution ⊞ step (tangent coordinates); false where a point does not project.
+  auto cost_at = [&](const Eigen::VectorXd& step, double* cost) {
+    int offset = 0;
+    for (std::size_t i = 0; i < blocks.size(); ++i) {
+      const ceres::Manifold* m = problem->GetManifold(blocks[i]);
+      m->Plus(saved[i].data(), step.data() + offset, blocks[i]);
+      offset += m->TangentSize();
+    }
+    const bool ok = problem->Evaluate(eval, cost, nullptr, nullptr, nullptr);
+    for (std::size_t i = 0; i < blocks.size(); ++i)
+      std::copy(saved[i].begin(), saved[i].end(), blocks[i]);
+    return ok && std::isfinite(*cost);
+  };
+  AxisCheck worst;
+  double worst_log = -1;
+  for (int k = 0; k < eig.eigenvalues().size(); ++k) {
+    const double lambda = eig.eigenvalues()[k];
+    const Eigen::VectorXd axis = eig.eigenvectors().col(k);
+    double ratio = std::numeric_limits<double>::infinity();
+    if (lambda > 0) {
+      const Eigen::VectorXd step = std::sqrt(s0_sq / lambda) * axis;
+      double plus = 0, minus = 0;
+      if (cost_at(step, &plus) && cost_at(-step, &minus)) {
+        const double expected = 0.5 * s0_sq;
+        const double r_plus = (plus - cost0) / expected, r_minus = (minus - cost0) / expected;
+        // The worse side, as a factor (a drop or no rise at all counts as infinitely worse).
+        const auto factor = [](double r) {
+          return r > 0 ? std::max(r, 1 / r) : std::numeric_limits<double>::infinity();
+        };
+        ratio = factor(r_plus) >= factor(r_minus) ? r_plus : r_minus;
+      }
+    }
+    const double log_dev = ratio > 0 && std::isfinite(ratio)
+                               ? std::abs(std::log(ratio))
+                               : std::numeric_limits<double>::infinity();
+    if (log_dev > worst_log) {
+      worst_log = log_dev;
+      worst.ratio = ratio;
+      worst.step = lambda > 0 ? Eigen::VectorXd(std::sqrt(s0_sq / lambda) * axis) : axis;
+    }
+  }
+  return worst;
+}
 
 }  // namespace
 
@@ -249,9 +325,15 @@ void refine_camera_and_poses(const RefinementSetup& setup,
   summary.initial_cost = solver_summary.initial_cost;
   summary.final_cost = solver_summary.final_cost;
   if (solver_summary.termination_type == ceres::NO_CONVERGENCE && setup.require_convergence)
-    throw NumericalError("camera calibration did not converge in " +
-                         std::to_string(setup.max_iterations) +
-                         " iterations (raise max_iterations): " + solver_summary.message);
+    throw NumericalError(
+        "camera calibration did not converge in " + std::to_string(setup.max_iterations) +
+        " iterations. A crawl to the iteration limit usually means that a parameter is nearly "
+        "unobservable from these views (e.g. the Scheimpflug tilt estimated together with the "
+        "tangential terms p1, p2, which have the same first-order effect: set "
+        "estimate_tangential = false or fix_tilt): fix that parameter or add views at other "
+        "distances and tilts; raising max_iterations alone ends in a rank-deficient or "
+        "non-linear covariance, which is refused (Ceres: " +
+        solver_summary.message + ")");
   if (solver_summary.termination_type != ceres::CONVERGENCE &&
       solver_summary.termination_type != ceres::NO_CONVERGENCE)
     throw NumericalError("camera calibration failed (" + summary.termination + ")");
@@ -339,6 +421,39 @@ void refine_camera_and_poses(const RefinementSetup& setup,
     result->views[v].pose_covariance = s0_sq * pp;
     result->views[v].camera_pose_covariance = s0_sq * cp;
   }
+
+  // ---- Linearisation check: the covariance describes the estimate only where the model is
+  // linear over about ±1σ. Along every axis of the covariance, the cost at ±1σ must rise by
+  // s0²/2 within a factor kMaxCostRatio; a parameter combination that the data determine only
+  // through second-order effects fails this long before the normal matrix is singular.
+  if (!(result->sigma_px >= kMinCheckedSigmaPx)) return;
+  std::vector<double*> all_blocks = {cam_block};
+  for (std::size_t v = 0; v < views.size(); ++v) all_blocks.push_back(pose_block(v));
+  const AxisCheck worst = worst_axis(&problem, all_blocks, s0_sq);
+  if (worst.ratio >= 1 / kMaxCostRatio && worst.ratio <= kMaxCostRatio) return;
+  // Name the camera parameters that the 1σ step moves by at least half their own σ (a step
+  // on the 1σ ellipsoid moves each parameter by at most its σ).
+  const std::vector<std::string>& names = param_names(setup.model);
+  std::string combination;
+  for (int i = 0, k = 0; i < n; ++i) {
+    if (setup.camera_constant[static_cast<std::size_t>(i)]) continue;
+    const double moved =
+        cam_scale[i] * worst.step[k++] / std::sqrt(result->camera_covariance(i, i));
+    if (std::abs(moved) >= 0.5)
+      combination += (combination.empty() ? "" : ", ") + names[static_cast<std::size_t>(i)] + " " +
+                     format_number(moved, 2) + " σ";
+  }
+  throw NumericalError(
+      "camera calibration: the covariance is not a valid linearisation: one standard "
+      "deviation along an axis of the covariance ellipsoid changes the cost " +
+      (std::isfinite(worst.ratio)
+           ? format_number(worst.ratio, 3) +
+                 " times as much as the quadratic model predicts (allowed 1/" +
+                 format_number(kMaxCostRatio) + " to " + format_number(kMaxCostRatio) + ")"
+           : std::string("by a non-finite amount (a target point no longer projects)")) +
+      "; that step moves " + (combination.empty() ? std::string("mainly the poses") : combination) +
+      ": these parameters are not separately observable from these views (" +
+      setup.rank_deficiency_hint + ")");
 }
 
 }  // namespace tracemet::calib_detail

@@ -12,6 +12,15 @@
 // Covariance: ceres::Covariance (dense SVD, no null space allowed) scaled by the a-posteriori
 // variance factor s0² = 2·final_cost / (N_residuals − N_free_params). The pitch uncertainty of
 // the target is not included: it depends on the camera model, the callers add it.
+// Linearisation check: a covariance describes the estimate only if the model is linear over
+// about ±1σ. Along every eigenvector of the (scaled) normal matrix the cost is evaluated at the
+// solution ±1σ; it must rise by s0²/2 (the quadratic model) within a factor of 10, else a
+// NumericalError names the camera parameters that step moves by ≥ 0.5 of their σ. Well-posed
+// sets give factors of 0.99-1.03 (pinhole, telecentric, real data in tests/calib) and up to
+// ~4.5 (the narrow-field Scheimpflug camera of the simulator, 8 views); a parameter that the
+// data fix only through second-order effects gives 10² to 10⁸ (the same camera with tilt and
+// tangential terms, whose normal matrix still passes the rank test at rcond ~1e-13). Skipped
+// for exact data (a-posteriori σ < 1e-6 px).
 #pragma once
 
 #include <Eigen/Core>
@@ -54,7 +63,7 @@ struct RefinementSetup {
   double gradient_tolerance = 1e-12;
   double parameter_tolerance = 1e-12;
   // Says which parameter is likely unobservable and what to do; ends the NumericalError
-  // thrown for a rank-deficient normal matrix.
+  // thrown for a rank-deficient normal matrix or a failed linearisation check.
   std::string rank_deficiency_hint;
   // false: solve only; camera_covariance stays empty and the view covariances zero (a first
   // pass whose result decides which views to keep).
@@ -70,7 +79,8 @@ struct RefinementSetup {
 // initial_cost / final_cost. The caller sets target, options, date, initial_rms_px, warnings and
 // solve time. NumericalError when an initial point does not project, Ceres fails or (with
 // require_convergence) does not converge within max_iterations, there is no redundancy, the
-// camera becomes invalid, or the covariance is rank-deficient (with the hint).
+// camera becomes invalid, or the covariance is rank-deficient or fails the linearisation check
+// (both with the hint).
 void refine_camera_and_poses(const RefinementSetup& setup,
                              const std::vector<Eigen::Vector3d>& object_points_mm,
                              const std::vector<const TargetDetection*>& views,

@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "calib/camera_refinement.h"
+#include "calib/tilt_start.h"
 #include "core/error.h"
 #include "core/sha256.h"
 
@@ -35,7 +36,7 @@ std::vector<bool> constant_params(const CentralCalibrationOptions& o) {
   c[kK1] = !o.estimate_k1;
   c[kK2] = !o.estimate_k2;
   c[kK3] = !o.estimate_k3;
-  c[kP1] = c[kP2] = !o.estimate_tangential;
+  c[kP1] = c[kP2] = !o.tangential_estimated();
   if (o.model == CameraModel::kScheimpflug) c[kTauX] = c[kTauY] = o.fix_tilt;
   return c;
 }
@@ -79,6 +80,11 @@ void CentralCalibrationOptions::validate(const std::string& where) const {
             std::string(name) + " must be in (0, 1), got " + format_number(value));
 }
 
+bool CentralCalibrationOptions::tangential_estimated() const {
+  if (estimate_tangential) return *estimate_tangential;
+  return !(model == CameraModel::kScheimpflug && !fix_tilt);
+}
+
 Eigen::VectorXd CameraCalibrationResult::camera_sigma() const {
   return camera_covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
 }
@@ -115,12 +121,17 @@ CentralCalibrationResult calibrate_central(const Target& target,
       cv_image[v].emplace_back(static_cast<float>(uv.x()), static_cast<float>(uv.y()));
     }
   }
+  // A free tilt is measured by the pinhole fit's tangential terms (calib/tilt_start.h), so
+  // OpenCV estimates them then; and the tilted camera's principal point is not the pinhole's,
+  // so a fixed one is imposed after the conversion.
+  const bool tilted = options.model == CameraModel::kScheimpflug;
+  const bool tilt_free = tilted && !options.fix_tilt;
   int flags = 0;
   if (!options.estimate_k1) flags |= cv::CALIB_FIX_K1;
   if (!options.estimate_k2) flags |= cv::CALIB_FIX_K2;
   if (!options.estimate_k3) flags |= cv::CALIB_FIX_K3;
-  if (!options.estimate_tangential) flags |= cv::CALIB_ZERO_TANGENT_DIST;
-  if (options.fix_principal_point) flags |= cv::CALIB_FIX_PRINCIPAL_POINT;
+  if (!options.tangential_estimated() && !tilt_free) flags |= cv::CALIB_ZERO_TANGENT_DIST;
+  if (options.fix_principal_point && !tilted) flags |= cv::CALIB_FIX_PRINCIPAL_POINT;
   cv::Mat k_cv, dist_cv;
   std::vector<cv::Mat> rvecs, tvecs;
   try {
@@ -150,26 +161,68 @@ CentralCalibrationResult calibrate_central(const Target& target,
         "between views");
 
   // ---- Initial camera vector.
-  const int n = num_params(options.model);
-  Eigen::VectorXd cam = Eigen::VectorXd::Zero(n);
-  cam[kFx] = k_cv.at<double>(0, 0);
-  cam[kFy] = k_cv.at<double>(1, 1);
-  cam[kCx] = k_cv.at<double>(0, 2);
-  cam[kCy] = k_cv.at<double>(1, 2);
+  Eigen::VectorXd pinhole = Eigen::VectorXd::Zero(num_params(CameraModel::kPinhole));
+  pinhole[kFx] = k_cv.at<double>(0, 0);
+  pinhole[kFy] = k_cv.at<double>(1, 1);
+  pinhole[kCx] = k_cv.at<double>(0, 2);
+  pinhole[kCy] = k_cv.at<double>(1, 2);
   for (int i = 0; i < 5 && i < dist_cv.cols * dist_cv.rows; ++i)
-    cam[kK1 + i] = dist_cv.at<double>(i);
-  if (options.fix_principal_point) {
-    cam[kCx] = (width - 1) * 0.5;
-    cam[kCy] = (height - 1) * 0.5;
-  }
-  if (options.model == CameraModel::kScheimpflug) {
-    cam[kTauX] = options.initial_tau_x;
-    cam[kTauY] = options.initial_tau_y;
-  }
-  if (!cam.allFinite() || !(cam[kFx] > 0) || !(cam[kFy] > 0))
+    pinhole[kK1 + i] = dist_cv.at<double>(i);
+  if (!pinhole.allFinite() || !(pinhole[kFx] > 0) || !(pinhole[kFy] > 0))
     throw NumericalError(
         "initial calibration (cv::calibrateCamera) gave an invalid camera "
         "(non-finite or non-positive focal length)");
+  const auto fix_centre = [&](Eigen::VectorXd* c) {
+    if (!options.fix_principal_point) return;
+    (*c)[kCx] = (width - 1) * 0.5;
+    (*c)[kCy] = (height - 1) * 0.5;
+  };
+  Eigen::VectorXd cam = pinhole;
+  fix_centre(&cam);
+  std::vector<const TargetDetection*> used;
+  std::vector<Vector6d> initial_poses;
+  for (const UsedView& v : views) {
+    used.push_back(v.detection);
+    initial_poses.push_back(v.pose);
+  }
+  if (tilted) {
+    // The tilted camera equivalent to the pinhole fit, for each candidate tilt; the one that
+    // reprojects better is the start (intrinsics.h step 3).
+    std::vector<Eigen::Vector2d> taus = {{options.initial_tau_x, options.initial_tau_y}};
+    if (tilt_free) {
+      if (const auto t = calib_detail::tilt_from_decentering(pinhole)) taus.push_back(*t);
+    }
+    const std::vector<Vector6d> pinhole_poses = initial_poses;
+    double best_rms = 0;
+    bool have_start = false;
+    for (const Eigen::Vector2d& tau : taus) {
+      calib_detail::TiltedStart start = calib_detail::tilted_equivalent(
+          pinhole, pinhole_poses, tau.x(), tau.y(), options.tangential_estimated());
+      fix_centre(&start.camera);
+      Camera candidate;
+      candidate.model = options.model;
+      candidate.width = width;
+      candidate.height = height;
+      candidate.params = start.camera;
+      double rms = 0;
+      try {
+        rms = calib_detail::rms_reprojection_px(candidate, object, used, start.poses);
+      } catch (const NumericalError&) {
+        continue;  // a point does not project from this start: try the other
+      }
+      if (have_start && !(rms < best_rms)) continue;
+      have_start = true;
+      best_rms = rms;
+      cam = start.camera;
+      initial_poses = start.poses;
+    }
+    if (!have_start)
+      throw NumericalError(
+          "initial calibration: no starting tilt projects every target point (tried the "
+          "pinhole fit converted with initial_tau_x/y" +
+          std::string(taus.size() > 1 ? " and with the tilt of its decentred distortion" : "") +
+          ")");
+  }
 
   // ---- 3. Ceres refinement and 4. covariance (calib/camera_refinement.h).
   calib_detail::RefinementSetup setup;
@@ -183,14 +236,9 @@ CentralCalibrationResult calibrate_central(const Target& target,
   setup.gradient_tolerance = options.gradient_tolerance;
   setup.parameter_tolerance = options.parameter_tolerance;
   setup.rank_deficiency_hint =
-      "e.g. the Scheimpflug tilt without lens distortion: set fix_tilt, or add views at other "
-      "distances and angles";
-  std::vector<const TargetDetection*> used;
-  std::vector<Vector6d> initial_poses;
-  for (const UsedView& v : views) {
-    used.push_back(v.detection);
-    initial_poses.push_back(v.pose);
-  }
+      "e.g. the Scheimpflug tilt without lens distortion, or together with the tangential "
+      "terms: set fix_tilt (with the design tilt) or estimate_tangential = false, or add views "
+      "at other distances and angles";
   calib_detail::refine_camera_and_poses(setup, object, used, initial_poses, &result);
   // LM decreases the cost monotonically from the OpenCV solution, so only the float
   // conversion of OpenCV's inputs can make it "worse"; anything more is worth a warning.
@@ -213,7 +261,7 @@ Json to_json(const CentralCalibrationOptions& o) {
               {"estimate_k1", o.estimate_k1},
               {"estimate_k2", o.estimate_k2},
               {"estimate_k3", o.estimate_k3},
-              {"estimate_tangential", o.estimate_tangential},
+              {"estimate_tangential", o.tangential_estimated()},
               {"fix_principal_point", o.fix_principal_point},
               {"fix_tilt", o.fix_tilt},
               {"initial_tau_x", o.initial_tau_x},

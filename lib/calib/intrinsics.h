@@ -10,10 +10,15 @@
 //  3. Ceres refinement (Levenberg-Marquardt, dense Schur) of the intrinsics and all poses,
 //     minimising Σ |(project(camera, R(ω_i) X_k + t_i) - uv_ik) / σ_i|² with tracemet's own
 //     camera model and analytic Jacobians (calib/reprojection_cost.h). For the Scheimpflug
-//     model it starts from the pinhole solution with tau = (initial_tau_x, initial_tau_y).
+//     model it starts from the tilted camera that is equivalent to the pinhole solution
+//     (calib/tilt_start.h: K and poses transformed exactly, the distortion re-centred), with
+//     the tilt that reprojects better of (initial_tau_x, initial_tau_y) and, when the tilt is
+//     free, the tilt measured by the pinhole fit's decentred distortion (so OpenCV's fit then
+//     estimates p1, p2 even when the refinement does not).
 //  4. Covariance of all free parameters from ceres::Covariance (dense SVD), scaled by the
 //     a-posteriori variance factor s0² = 2·final_cost / (N_residuals − N_free_params), i.e.
-//     the detection σ is estimated from the residuals instead of trusted from the prior.
+//     the detection σ is estimated from the residuals instead of trusted from the prior, and
+//     checked to be a valid linearisation (calib/camera_refinement.h).
 //
 // Observability notes (what the covariance will tell you):
 //  - A planar target scaled by s with all translations scaled by s gives the same images, so
@@ -24,6 +29,15 @@
 //    and scaled/shifted K (K·Tilt = K·projZ(R)·R), so tau is observable only through the
 //    distortion terms; with little distortion its σ is large, and with none the covariance is
 //    rank-deficient, which is reported as a NumericalError (fix the tilt or add distortion).
+//  - The tilt and the tangential terms p1, p2 have the same first-order effect: the tilt moves
+//    the centre of the radial distortion away from the perspective principal point, and a
+//    decentred k1 is exactly k1 plus tangential terms to first order (calib/tilt_start.h). So
+//    the Scheimpflug model with a free tilt does not estimate p1, p2 by default. Estimated
+//    together (estimate_tangential = true), they are told apart only by second-order effects:
+//    a pinhole fit with p1, p2 reproduces exact images of the simulator's Scheimpflug camera
+//    (f = 7246 px, k1 = -0.08, τx = 0.05 rad) to 0.0002 px RMS, and with 15 views at 0.05 px
+//    σ(τ) would be 0.2-0.3 rad; the refinement then crawls to max_iterations or its
+//    covariance fails the linearisation check, both NumericalErrors naming the cause.
 //
 // Failure modes (nothing is returned, no file is written):
 //  - InputError: invalid options; model telecentric (calib/telecentric.h); a detection whose point count differs
@@ -31,12 +45,14 @@
 //    with the target found (the missing ones named).
 //  - NumericalError: all target planes nearly parallel (the spread is stated); OpenCV's
 //    initial calibration fails; Ceres fails or does not converge within max_iterations; the
-//    covariance cannot be computed (rank-deficient: a parameter is not observable).
+//    covariance cannot be computed (rank-deficient: a parameter is not observable) or is not a
+//    valid linearisation (the parameters involved are named).
 // Views whose target was not found are skipped with a warning in the summary when enough
 // views remain.
 #pragma once
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -57,13 +73,18 @@ struct CentralCalibrationOptions {
   bool estimate_k1 = true;
   bool estimate_k2 = true;
   bool estimate_k3 = true;
-  bool estimate_tangential = true;  // p1, p2
+  // p1, p2. Unset: estimated, except for the Scheimpflug model with a free tilt, whose tilt
+  // has the same first-order effect (see the observability notes above); tangential_estimated()
+  // resolves it.
+  std::optional<bool> estimate_tangential;
   // Keep (cx, cy) at the image centre ((width - 1)/2, (height - 1)/2) px.
   bool fix_principal_point = false;
   // Scheimpflug only: keep tau at the initial values instead of estimating it.
   bool fix_tilt = false;
   // Scheimpflug only: starting tilt, rad, |tau| < pi/4 (e.g. the design value of the mount;
-  // seed 003 uses the Scheimpflug angle from the optical design).
+  // seed 003 uses the Scheimpflug angle from the optical design). With a free tilt the
+  // refinement starts from this or the tilt measured by the pinhole fit, whichever reprojects
+  // better (method step 3); with fix_tilt it is the tilt.
   double initial_tau_x = 0;
   double initial_tau_y = 0;
   // Minimum number of views with the target found, >= 3.
@@ -80,6 +101,8 @@ struct CentralCalibrationOptions {
 
   // InputError "<where>: ..." naming the offending field.
   void validate(const std::string& where) const;
+  // estimate_tangential, or its default for the model (see there).
+  [[nodiscard]] bool tangential_estimated() const;
 };
 
 // ---- Shared by every camera calibration (central here, telecentric in calib/telecentric.h).

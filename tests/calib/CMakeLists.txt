@@ -5,6 +5,7 @@
 find_package(Ceres 2 REQUIRED CONFIG)
 tracemet_add_test(calib intrinsics_test LABELS unit LIBS tracemet_calib)
 tracemet_add_test(calib telecentric_test LABELS unit LIBS tracemet_calib)
+tracemet_add_test(calib tilt_start_test LABELS unit LIBS tracemet_calib opencv_calib3d opencv_core)
 tracemet_add_test(calib cost_test LABELS unit
   LIBS tracemet_calib Ceres::ceres opencv_calib3d opencv_core)
 tracemet_add_test(calib target_test LABELS unit LIBS tracemet_calib)

@@ -91,6 +91,22 @@ Scenario scheimpflug() {
   return s;
 }
 
+// The virtual scanner's Scheimpflug camera (acquire/sim/configs/scheimpflug_step_master.json):
+// 25 mm lens, weak distortion (k1 = -0.08, 6 px at the corners), sensor tilted 0.05 rad, with
+// the default options: k1, k2, k3 and the tilt estimated, the tangential terms not (they and
+// the tilt have the same first-order effect, intrinsics.h). 8 views as the coverage test.
+Scenario scheimpflug_narrow() {
+  Scenario s;
+  s.name = "scheimpflug_narrow";
+  s.camera = make_scheimpflug_camera(2456, 2058, 7246.376811594203, 7246.376811594203, 1227.5,
+                                     1028.5, 0.05, 0.0, -0.08);
+  s.target = make_target(TargetType::kChessboard, 6, 7, 1.5);
+  s.geometry.num_views = 8;
+  s.noise_px = 0.05;
+  s.options.model = CameraModel::kScheimpflug;
+  return s;
+}
+
 class CalibrationAccuracy : public ::testing::TestWithParam<Scenario (*)()> {};
 
 TEST_P(CalibrationAccuracy, ParametersWithinReportedSigmaOfTruth) {
@@ -142,7 +158,8 @@ TEST_P(CalibrationAccuracy, ParametersWithinReportedSigmaOfTruth) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Cameras, CalibrationAccuracy,
-                         ::testing::Values(&pinhole_25mm, &wide_angle, &scheimpflug),
+                         ::testing::Values(&pinhole_25mm, &wide_angle, &scheimpflug,
+                                           &scheimpflug_narrow),
                          [](const auto& info) { return info.param().name; });
 
 // ---------------------------------------------------------------------------------------
@@ -278,6 +295,37 @@ TEST(CalibrationInput, TiltWithoutDistortionIsNotObservable) {
   const std::string msg =
       error_message<NumericalError>([&] { (void)calibrate_central(s.target, views, s.options); });
   EXPECT_THAT(msg, HasSubstr("not observable"));
+}
+
+// The tangential terms with a free tilt, on the narrow-field camera: they and the tilt are
+// told apart only by second-order effects (a pinhole fit with p1, p2 reproduces this tilted
+// camera's exact images to 0.0002 px RMS), so the calibration must refuse to report a
+// covariance: the linearisation check names the tilt, the tangential term and the principal
+// point coordinate that trade off (tau_x, p1, cy for a tilt about x).
+TEST(CalibrationInput, TiltWithTangentialTermsIsNotObservable) {
+  Scenario s = scheimpflug_narrow();
+  s.options.estimate_tangential = true;
+  const auto views = good_views(s, 8, test::seed_from_test_name());
+  const std::string msg =
+      error_message<NumericalError>([&] { (void)calibrate_central(s.target, views, s.options); });
+  EXPECT_THAT(msg, HasSubstr("not separately observable"));
+  EXPECT_THAT(msg, HasSubstr("tau_x"));
+  EXPECT_THAT(msg, HasSubstr("p1"));
+  EXPECT_THAT(msg, HasSubstr("estimate_tangential = false"));
+}
+
+TEST(CalibrationOptions, TangentialTermsDefaultToOffOnlyWithAFreeTilt) {
+  CentralCalibrationOptions o;
+  EXPECT_TRUE(o.tangential_estimated());  // pinhole
+  o.model = CameraModel::kScheimpflug;
+  EXPECT_FALSE(o.tangential_estimated());
+  o.fix_tilt = true;
+  EXPECT_TRUE(o.tangential_estimated());
+  o.estimate_tangential = false;
+  EXPECT_FALSE(o.tangential_estimated());
+  o.fix_tilt = false;
+  o.estimate_tangential = true;
+  EXPECT_TRUE(o.tangential_estimated());
 }
 
 // Fixed parameters stay at their fixed values, with zero rows in the covariance, and the

@@ -1,7 +1,7 @@
 // Is the reported covariance honest? Issue 3 acceptance: over >= 50 calibration sets rendered by
 // the virtual scanner with different noise seeds, the normalised errors (estimate - truth) / σ
-// of the main parameters (focal length or magnification, principal point, laser-plane normal,
-// stage direction) have a standard deviation between 0.7 and 1.4.
+// of the main parameters (focal length or magnification, principal point, Scheimpflug tilt,
+// laser-plane normal, stage direction) have a standard deviation between 0.7 and 1.4.
 //
 // Each set is drawn like a real one: new image noise, new target poses, and a new actual pitch
 // of the target, drawn from the certificate (pitch ± u_pitch), while the calibration is given
@@ -15,10 +15,12 @@
 //
 // Measured 2026-12-15 (50 sets each): pinhole fx 1.18, fy 1.18, cx 0.89, cy 1.00, plane 0.95 /
 // 0.98, d 0.98, stage 0.87 / 1.04, point x/y/z 0.89 / 0.99 / 0.93; telecentric m 0.73, u0 0.96,
-// v0 1.04, plane 1.26 / 1.20, stage 0.73 / 0.73. (Before the pitch term of the stage direction,
-// calib/stage_direction.h step 3, the pinhole stage e2 was 2.22.) Scheimpflug is not in the
-// list yet: six of 50 such 8-view sets (4, 11, 12, 27, 33, 48) did not converge in the camera
-// calibration's 200 iterations (the presets' 20 views do), which has to be fixed first.
+// v0 1.04, plane 1.26 / 1.20, stage 0.73 / 0.73; Scheimpflug fx 1.05, fy 1.01, cx 0.97, cy 1.17,
+// tau 1.19 / 0.97, plane 0.96 / 1.17, d 1.07, stage 0.96 / 1.19, point 0.97 / 1.17 / 1.03 (all
+// 50 converged; 19 min at 2 threads on a loaded machine). (Before the pitch term of the stage
+// direction, calib/stage_direction.h step 3, the pinhole stage e2 was 2.22. Before the
+// Scheimpflug model left the tangential terms to the tilt, intrinsics.h, 6 of 50 Scheimpflug
+// sets did not converge in 200 iterations, 7 of 50 with 15 views.)
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -49,7 +51,7 @@ namespace fs = std::filesystem;
 constexpr int kSets = 50;               // issue 3: >= 50 repeated simulations
 constexpr double kStdMin = 0.7;         // issue 3 acceptance band for std(normalised error)
 constexpr double kStdMax = 1.4;
-constexpr int kViews = 8;
+constexpr int kViews = 8;  // per set, except where a case says otherwise
 
 struct Quantity {
   std::string name;
@@ -119,9 +121,10 @@ void normalised_errors(const SheetOfLightSensor& est, const SheetOfLightSensor& 
 
 struct CoverageCase {
   const char* calib_preset;
-  std::vector<int> camera_params;  // fx, fy, cx, cy / m, u0, v0
+  std::vector<int> camera_params;  // fx, fy, cx, cy (, tau_x, tau_y) / m, u0, v0
   std::vector<std::string> names;  // of camera_params, then the plane, d (central), the stage
   int depth_sign;                  // telecentric stage: the part moves away from the camera
+  int views = kViews;              // target views (with their laser images) per set
 };
 
 class CalibrationCoverage : public ::testing::TestWithParam<CoverageCase> {};
@@ -141,7 +144,7 @@ TEST_P(CalibrationCoverage, NormalisedErrorsHaveUnitSpread) {
     for (int k = next++; k < kSets; k = next++) {
       try {
         CalibrationSetConfig set = preset;
-        set.view_count = kViews;
+        set.view_count = c.views;
         set.motion_series = 1;
         Rng rng(base_seed + static_cast<std::uint64_t>(k));
         set.target.pitch_mm = preset.target.pitch_mm + preset.target.u_pitch_mm * rng.normal();
@@ -197,6 +200,12 @@ INSTANTIATE_TEST_SUITE_P(
                      {0, 1, 2, 3},
                      {"fx", "fy", "cx", "cy", "plane_e1", "plane_e2", "plane_d", "stage_e1",
                       "stage_e2", "point_x", "point_y", "point_z"},
+                     0},
+        // Default options: the tilt free, the tangential terms not estimated (intrinsics.h).
+        CoverageCase{"calib_scheimpflug",
+                     {0, 1, 2, 3, 9, 10},
+                     {"fx", "fy", "cx", "cy", "tau_x", "tau_y", "plane_e1", "plane_e2", "plane_d",
+                      "stage_e1", "stage_e2", "point_x", "point_y", "point_z"},
                      0},
         CoverageCase{"calib_telecentric",
                      {0, 1, 2},
