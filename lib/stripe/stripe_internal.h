@@ -136,7 +136,7 @@ struct EmitCounts {
   int written = 0;
 };
 
-// The vector kernels (peak search, window centroid, gate) exist for the build's baseline ISA and,
+// The vector kernels (peak search, window centroid, gate, centroid points) exist for the build's baseline ISA and,
 // on x86-64 with GCC, for AVX2; both give identical results. extract_stripe uses best_isa().
 enum class Isa { kBase, kAvx2 };
 [[nodiscard]] bool isa_available(Isa isa);  // compiled in and supported by this CPU

@@ -288,7 +288,7 @@ TEST(StripeKernels, CentroidPointsMatchThePerColumnAssembly) {
   }
   // The frame exercises what it is meant to (the path with rejected lanes and saturation).
   EXPECT_GT(saturated_seen, 20);
-  EXPECT_GT(low_snr_seen + 0, 0);
+  EXPECT_GT(low_snr_seen, 0);
 }
 
 TEST(StripeRejections, BorderWidthAndCountsAddUp) {
