@@ -136,8 +136,9 @@ struct EmitCounts {
   int written = 0;
 };
 
-// The vector kernels (peak search, window centroid, gate, centroid points) exist for the build's baseline ISA and,
-// on x86-64 with GCC, for AVX2; both give identical results. extract_stripe uses best_isa().
+// The vector kernels (peak search, window centroid, gate, centroid points) exist for the build's
+// baseline ISA and, on x86-64 with GCC, for AVX2; both give identical results. extract_stripe
+// uses best_isa().
 enum class Isa { kBase, kAvx2 };
 [[nodiscard]] bool isa_available(Isa isa);  // compiled in and supported by this CPU
 [[nodiscard]] Isa best_isa();
