@@ -1,6 +1,9 @@
 tracemet_add_test(evaluate certificate_test LABELS unit LIBS tracemet_evaluate tracemet_sim)
 tracemet_add_test(evaluate decision_test LABELS unit LIBS tracemet_evaluate)
 tracemet_add_test(evaluate parallel_planes_test LABELS unit LIBS tracemet_evaluate)
+# Master-piece frame chain (seed 001 eq 23): 3-2-1 datum frames, eq 23 against robot errors,
+# covariance honesty over 200 simulated campaigns (~4 s CPU).
+tracemet_add_test(evaluate frame_chain_test LABELS unit LIBS tracemet_evaluate)
 # Simulate + reconstruct + evaluate the default step master (~30 s); CLI bad-input cases.
 tracemet_add_test(evaluate step_evaluation_test LABELS accuracy TIMEOUT 600
   LIBS tracemet_evaluate tracemet_sim tracemet_triangulate tracemet_io tracemet_core)

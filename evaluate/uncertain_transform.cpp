@@ -1,0 +1,90 @@
+#include "evaluate/uncertain_transform.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+#include <cmath>
+#include <sstream>
+
+#include "core/error.h"
+
+namespace tracemet {
+namespace {
+
+// Rotations read from files: entries printed with 7 significant digits are within ~1e-7.
+constexpr double kFileRotationTolerance = 1e-6;
+
+Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w) {
+  const double angle = w.norm();
+  if (angle == 0.0) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+}
+
+std::string fmt(double v) {
+  std::ostringstream s;
+  s.precision(3);
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+Eigen::Isometry3d perturbed(const Eigen::Isometry3d& b_from_a, const Vector6d& delta) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = exp_so3(delta.head<3>()) * b_from_a.linear();
+  t.translation() = b_from_a.translation() + delta.tail<3>();
+  return t;
+}
+
+Vector6d pose_difference(const Eigen::Isometry3d& b_from_a, const Eigen::Isometry3d& reference) {
+  const Eigen::AngleAxisd aa(Eigen::Matrix3d(b_from_a.linear() * reference.linear().transpose()));
+  Vector6d d;
+  d << aa.angle() * aa.axis(), b_from_a.translation() - reference.translation();
+  return d;
+}
+
+void check_uncertain_transform(const UncertainTransform& t, double rotation_tolerance,
+                               const std::string& where) {
+  const Eigen::Matrix3d r = t.value.linear();
+  if (!r.allFinite() || !t.value.translation().allFinite())
+    throw InputError(where + ": the transform has a non-finite entry");
+  const double orth = (r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (orth > rotation_tolerance)
+    throw InputError(where + ": the rotation is not orthonormal (largest |RᵀR − I| entry " +
+                     fmt(orth) + ", tolerance " + fmt(rotation_tolerance) + ")");
+  if (r.determinant() < 0)
+    throw InputError(where + ": the rotation is a reflection (det R = −1): a left-handed frame");
+  const Matrix6d& c = t.covariance;
+  if (!c.allFinite()) throw InputError(where + ": the covariance has a non-finite entry");
+  const double scale = std::max(c.cwiseAbs().maxCoeff(), 1e-300);
+  if ((c - c.transpose()).cwiseAbs().maxCoeff() > 1e-9 * scale)
+    throw InputError(where + ": the covariance is not symmetric");
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(c);
+  if (eig.eigenvalues()(0) < -1e-9 * scale)
+    throw InputError(where + ": the covariance is not positive semi-definite (eigenvalue " +
+                     fmt(eig.eigenvalues()(0)) + ")");
+}
+
+UncertainTransform uncertain_transform_from_json(const Json& json, const std::string& where,
+                                                 bool covariance_required) {
+  JsonObjectReader r(json, where);
+  UncertainTransform t;
+  const Eigen::Matrix3d rotation = r.matrix("rotation", 3, 3);
+  t.value.translation() = r.vector3("translation_mm");
+  if (covariance_required || r.has("covariance_rad_mm"))
+    t.covariance = r.matrix("covariance_rad_mm", 6, 6);
+  r.finish();
+  t.value.linear() = rotation;
+  check_uncertain_transform(t, kFileRotationTolerance, where);
+  // The nearest rotation (polar decomposition); a no-op for exactly orthonormal input.
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(rotation, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  t.value.linear() = svd.matrixU() * svd.matrixV().transpose();
+  return t;
+}
+
+Json to_json(const UncertainTransform& t) {
+  return {{"rotation", matrix_to_json(t.value.linear())},
+          {"translation_mm", to_json(Eigen::Vector3d(t.value.translation()))},
+          {"covariance_rad_mm", matrix_to_json(t.covariance)}};
+}
+
+}  // namespace tracemet
