@@ -306,6 +306,26 @@ inline ISlice<N> lane_offsets(int q) {
 // Smallest / largest lane of a slice.
 inline float hmin(float x) { return x; }
 inline float hmax(float x) { return x; }
+// In log2(lanes) steps instead of a chain of 8 dependent minss (window rows). The
+// values are rows (never NaN), so the order of the comparisons does not change the result.
+#if defined(__SSE2__)
+template <typename Op>
+inline float hreduce(Fv x, Op op) {
+#if defined(TRACEMET_STRIPE_AVX2)
+  __m128 m = op(_mm256_castps256_ps128(x), _mm256_extractf128_ps(x, 1));
+#else
+  __m128 m = reinterpret_cast<__m128>(x);
+#endif
+  m = op(m, _mm_movehl_ps(m, m));
+  return _mm_cvtss_f32(op(m, _mm_shuffle_ps(m, m, 1)));
+}
+inline float hmin(Fv x) {
+  return hreduce(x, [](__m128 a, __m128 b) { return _mm_min_ps(a, b); });
+}
+inline float hmax(Fv x) {
+  return hreduce(x, [](__m128 a, __m128 b) { return _mm_max_ps(a, b); });
+}
+#else
 inline float hmin(Fv x) {
   float r = x[0];
   for (int i = 1; i < kVecLanes; ++i) r = std::min(r, x[i]);
@@ -316,6 +336,7 @@ inline float hmax(Fv x) {
   for (int i = 1; i < kVecLanes; ++i) r = std::max(r, x[i]);
   return r;
 }
+#endif
 // Loads the ints p[0 .. lanes of a slice).
 template <int N>
 inline ISlice<N> load_ints(const int* p) {
@@ -323,6 +344,57 @@ inline ISlice<N> load_ints(const int* p) {
   std::memcpy(&x, p, sizeof(x));
   return x;
 }
+
+// Per-lane reads p[(row_l + k) · N + lane] from a lane array (N floats a row: prefix sums,
+// filtered rows) for the lanes of slice q, whose rows lie in [lo, hi]. The 8 lanes of a slice
+// are adjacent columns, so their rows rarely differ by more than a row or two: then the read is
+// kPickRows contiguous row loads and blends instead of a vgatherdps, which costs ~13 cycles of
+// throughput on this CPU (Zen 5; the blends ~4). Wider spreads use the gather. Same values
+// either way.
+constexpr int kPickRows = 3;
+template <int N>
+class RowReader {  // one lane: a plain load
+ public:
+  RowReader(const float* p, float row, float, float, int) : p_(p + static_cast<int>(row)) {}
+  float operator()(int k) const { return p_[k]; }
+
+ private:
+  const float* p_;
+};
+template <>
+class RowReader<kLanes> {
+ public:
+  [[gnu::always_inline]] RowReader(const float* p, Fv row, float lo, float hi, int q) {
+    const int r0 = static_cast<int>(lo);
+    spread_ = static_cast<int>(hi) - r0;
+    const Iv r = to_int(row);
+    if (spread_ < kPickRows) {
+      p_ = p + r0 * kLanes + q * kVecLanes;
+      d_ = r - r0;
+    } else {
+      p_ = p;
+      d_ = r * kLanes + lane_offsets<kLanes>(q);
+    }
+  }
+  [[gnu::always_inline]] Fv operator()(int k) const {
+    if (spread_ >= kPickRows) return gather(p_, d_ + k * kLanes);
+    // Rows past the spread are not loaded (they may lie outside the array).
+    const float* r = p_ + k * kLanes;
+    Fv x;
+    std::memcpy(&x, r, sizeof(x));
+    for (int j = 1; j < kPickRows; ++j) {
+      Fv y;
+      std::memcpy(&y, r + std::min(j, spread_) * kLanes, sizeof(y));
+      x = msel(d_ == j, y, x);
+    }
+    return x;
+  }
+
+ private:
+  const float* p_;
+  int spread_;
+  Iv d_;  // row - lo, or the gather's indices
+};
 // Stores base + x (relative rows) of a slice's lanes as doubles (the centre) or ints (rows).
 inline void store_rows(float x, int base, double* out) {
   *out = static_cast<double>(base) + static_cast<double>(x);
@@ -662,9 +734,8 @@ BlockStats run_block(const PlaneView& im, int u0, int base, int J, const int* st
         // Skipped lanes read a row that is filtered; their centre is not changed.
         const S row = smin(smax(sl(c, q), sbc<S>(static_cast<float>(s_lo))),
                            sbc<S>(static_cast<float>(s_hi)));
-        const ISlice<N> idx = to_int(row) * N + lane_offsets<N>(q);
-        const S fm = gather(filt_f, idx - N), f0 = gather(filt_f, idx),
-                fp = gather(filt_f, idx + N);
+        const RowReader<N> at(filt_f, row, hmin(row), hmax(row), q);
+        const S fm = at(-1), f0 = at(0), fp = at(1);
         const S den = fm - 2.0f * f0 + fp;
         const M peak = den < S{};
         const S d = msel(peak, (0.5f * (fm - fp)) / msel(peak, den, sbc<S>(-1.0f)), S{});
@@ -718,23 +789,31 @@ BlockStats run_block(const PlaneView& im, int u0, int base, int J, const int* st
     if (span_bits) reject(span_bits, StripeRejection::kNone);
     stats.needs_span_bits |= span_bits;
 
-    // Background of each lane from the prefix sums (four gathers; lanes without a window read
-    // row `flank`, inside the span), and the union / common interior of the windows' rows.
+    // Background of each lane from the prefix sums (four reads), and the union / common
+    // interior of the windows' rows. Lanes without a window read the rows of the slice's first
+    // window (row `flank` if it has none; inside the span either way): their background is
+    // never used, and their rows then do not widen the slice's row spread.
     V vb{};
     float ulo_f = kNoRow, uhi_f = -kNoRow, ilo_f = -kNoRow, ihi_f = kNoRow;
     for (int q = 0; q < Q; ++q) {
       if (!live[q]) continue;
       const M on = sl(vh, q) >= S{};
-      const S a = msel(on, sl(va, q), sbc<S>(static_cast<float>(flank)));
-      const S b = msel(on, sl(vbr, q), sbc<S>(static_cast<float>(flank)));
-      const ISlice<N> off = lane_offsets<N>(q), ia = to_int(a) * N + off, ib = to_int(b) * N + off;
-      const S sb = gather(prefix_f, ia) - gather(prefix_f, ia - flank * N) +
-                   gather(prefix_f, ib + (flank + 1) * N) - gather(prefix_f, ib + N);
+      const float alo = hmin(msel(on, sl(va, q), sbc<S>(kNoRow)));
+      const float ahi = hmax(msel(on, sl(va, q), sbc<S>(-kNoRow)));
+      const float blo = hmin(msel(on, sl(vbr, q), sbc<S>(kNoRow)));
+      const float bhi = hmax(msel(on, sl(vbr, q), sbc<S>(-kNoRow)));
+      const bool any_on = alo <= ahi;
+      const float fa = any_on ? alo : static_cast<float>(flank);
+      const float fb = any_on ? blo : static_cast<float>(flank);
+      const RowReader<N> at_a(prefix_f, msel(on, sl(va, q), sbc<S>(fa)), fa, any_on ? ahi : fa, q);
+      const RowReader<N> at_b(prefix_f, msel(on, sl(vbr, q), sbc<S>(fb)), fb, any_on ? bhi : fb,
+                              q);
+      const S sb = at_a(0) - at_a(-flank) + at_b(flank + 1) - at_b(1);
       sl(vb, q) = sb * inv_2flank + sl(ref, q);
-      ulo_f = std::min(ulo_f, hmin(msel(on, a, sbc<S>(kNoRow))));
-      uhi_f = std::max(uhi_f, hmax(msel(on, b, sbc<S>(-kNoRow))));
-      ilo_f = std::max(ilo_f, hmax(msel(on, a, sbc<S>(-kNoRow))));
-      ihi_f = std::min(ihi_f, hmin(msel(on, b, sbc<S>(kNoRow))));
+      ulo_f = std::min(ulo_f, alo);
+      uhi_f = std::max(uhi_f, bhi);
+      ilo_f = std::max(ilo_f, ahi);
+      ihi_f = std::min(ihi_f, blo);
     }
     if (uhi_f < ulo_f) break;  // no lane has a window
     const int ulo = static_cast<int>(ulo_f), uhi = static_cast<int>(uhi_f);
@@ -891,12 +970,13 @@ BlockStats run_block(const PlaneView& im, int u0, int base, int J, const int* st
     sl(vwidth, q) = msel(w2 > S{}, ssqrt(smax(w2, S{})), S{});
     // Lanes that did not converge may hold any width: keep their lookups inside the table.
     sl(vfrac, q) = tables.erf_lanes(msel(conv[q], hl / (wl * static_cast<float>(M_SQRT2)), S{}));
-    // Σ |Δ| over the pairs inside each flank: rows lo-flank..lo-1 and hi+1..hi+flank.
-    const S lo = msel(conv[q], sl(llo, q), sbc<S>(static_cast<float>(flank)));
-    const S hi = msel(conv[q], sl(lhi, q), sbc<S>(static_cast<float>(flank)));
-    const ISlice<N> off = lane_offsets<N>(q), ia = to_int(lo) * N + off, ib = to_int(hi) * N + off;
-    const S sd = gather(dprefix_f, ia - N) - gather(dprefix_f, ia - flank * N) +
-                 gather(dprefix_f, ib + flank * N) - gather(dprefix_f, ib + N);
+    // Σ |Δ| over the pairs inside each flank: rows lo-flank..lo-1 and hi+1..hi+flank. Lanes
+    // that did not converge (flank_valid false) read the rows of the first converged window.
+    const S lo = msel(conv[q], sl(llo, q), sbc<S>(ulo_f));
+    const S hi = msel(conv[q], sl(lhi, q), sbc<S>(uhi_f));
+    const RowReader<N> at_lo(dprefix_f, lo, hmin(lo), hmax(lo), q);
+    const RowReader<N> at_hi(dprefix_f, hi, hmin(hi), hmax(hi), q);
+    const S sd = at_lo(-1) - at_lo(-flank) + at_hi(flank) - at_hi(1);
     sl(vflank, q) = sd / static_cast<float>(2 * (flank - 1));
     const S w = smin(smax(sl(vwidth, q), sbc<S>(wmin_f)), sbc<S>(wmax_f));
     const S amp = sl(ls, q) * static_cast<float>(1.0 / std::sqrt(2.0 * M_PI)) /
