@@ -24,3 +24,8 @@ target_link_libraries(bench_step_evaluation PRIVATE tracemet_sim tracemet_triang
 # `cmake --build <dir> --target bench` builds every benchmark program.
 add_custom_target(bench DEPENDS bench_stripe bench_calibrate bench_point_uncertainty
   bench_step_evaluation)
+
+# Minimum-zone flatness against CGAL::Width_3 (bench/README.md "bench_flatness").
+add_executable(bench_flatness bench_flatness.cpp)
+target_link_libraries(bench_flatness PRIVATE tracemet_evaluate benchmark::benchmark)
+add_dependencies(bench bench_flatness)

@@ -5,3 +5,15 @@ add_library(tracemet_evaluate step_height.cpp artefact_certificate.cpp decision.
 target_include_directories(tracemet_evaluate PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tracemet_evaluate PUBLIC tracemet_triangulate tracemet_uncertainty
   tracemet_geometry tracemet_core)
+
+# Flatness (issue 5). CGAL (hull vertices, exact coplanarity, CGAL::Width_3; ~1 min and 1.6 GB
+# to compile) lives alone in flatness_cgal.cpp, in its own target, so that CGAL's flags stay
+# out of every other translation unit.
+add_library(tracemet_evaluate_cgal STATIC flatness_cgal.cpp)
+target_include_directories(tracemet_evaluate_cgal PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(tracemet_evaluate_cgal PUBLIC tracemet_geometry tracemet_core
+  PRIVATE CGAL::CGAL)
+# The flatness Monte Carlo runs its trials with tbb::parallel_for (as lib/triangulate does).
+find_package(TBB REQUIRED CONFIG)
+target_sources(tracemet_evaluate PRIVATE flatness.cpp)
+target_link_libraries(tracemet_evaluate PUBLIC tracemet_evaluate_cgal PRIVATE TBB::tbb)

@@ -2,7 +2,11 @@
 //   evaluate step CLOUD.ply --artefact CERT.json [--calib CALIB.json] [--temperature C
 //       --u-temperature K] [--mpe-um X] [--decision-rule R] [--edge-band F] [--loss L]
 //       --out RESULT.json
-// (evaluate/step_evaluation.h). `evaluate flatness` is not in this build yet.
+// (evaluate/step_evaluation.h);
+//   evaluate flatness CLOUD.ply [--outliers none|k_sigma] [--outlier-k K] [--mc-trials N]
+//       [--seed S] --out RESULT.json
+// (evaluate/flatness.h: least-squares and minimum-zone flatness, Monte Carlo uncertainty from
+// the cloud's per-point covariances).
 #include <cmath>
 #include <cstdio>
 #include <optional>
@@ -12,6 +16,7 @@
 #include "core/json_reader.h"
 #include "core/sha256.h"
 #include "evaluate/artefact_certificate.h"
+#include "evaluate/flatness.h"
 #include "evaluate/step_evaluation.h"
 #include "io/ply.h"
 #include "tools/cli_args.h"
@@ -101,15 +106,79 @@ int run_evaluate_step(const std::vector<std::string>& args) {
   return 0;
 }
 
+int run_evaluate_flatness(const std::vector<std::string>& args) {
+  const std::string cmd = "evaluate flatness";
+  const ParsedArgs a =
+      parse_args(cmd, args, {"--outliers", "--outlier-k", "--mc-trials", "--seed", "--out"});
+  if (a.positional.size() != 1)
+    throw UsageError(cmd + ": expected one CLOUD.ply argument, got " +
+                     std::to_string(a.positional.size()));
+  const std::string cloud_path = a.positional[0];
+  const std::string out = a.require(cmd, "--out");
+  check_output_path(cmd, out, {cloud_path});
+
+  // Bad option values are usage errors (exit code 2) naming the option, like parse_number's.
+  FlatnessOptions options;
+  if (auto r = a.get("--outliers")) {
+    try {
+      options.outlier_rule = parse_flatness_outlier_rule(*r, cmd + ": --outliers");
+    } catch (const InputError& e) {
+      throw UsageError(e.what());
+    }
+  }
+  if (auto k = a.get("--outlier-k")) options.outlier_k = parse_number(cmd, "--outlier-k", *k, 2.0, 100.0);
+  if (auto n = a.get("--mc-trials")) {
+    // 0 (no uncertainty) or at least 1/(1 − p) = 20 for the 95 % interval (JCGM 101 7.2.2).
+    constexpr unsigned long long kMinTrials = 20, kMaxTrials = 10000000;
+    const unsigned long long trials = parse_unsigned(cmd, "--mc-trials", *n);
+    if (trials != 0 && (trials < kMinTrials || trials > kMaxTrials))
+      throw UsageError(cmd + ": --mc-trials expects 0 or an integer in [" +
+                       std::to_string(kMinTrials) + ", " + std::to_string(kMaxTrials) +
+                       "] (at least 1/(1 - 0.95) = 20 trials for a 95 % interval), got '" + *n +
+                       "'");
+    options.monte_carlo_trials = static_cast<int>(trials);
+  }
+  if (auto sd = a.get("--seed")) options.seed = parse_unsigned(cmd, "--seed", *sd);
+  // Without --mc-trials a cloud without per-point covariances is evaluated without uncertainty
+  // (the result's uncertainty.status and a warning say so); an explicit --mc-trials N > 0 on
+  // such a cloud is an error (exit code 3).
+  options.skip_uncertainty_without_covariance = !a.get("--mc-trials").has_value();
+  const PointCloud cloud = read_ply(cloud_path);
+  const FlatnessResult r = evaluate_flatness(cloud, options);
+
+  const Json result = {{"schema", "tracemet.flatness_evaluation/1"},
+                       {"software", std::string("tracemet ") + TRACEMET_VERSION},
+                       {"cloud", file_json(cloud_path)},
+                       {"result", to_json(r)}};
+  write_file_atomic(out, dump_json(result));
+
+  std::printf("points %zu (used %zu, removed %zu)\n", r.points_given, r.points_used,
+              r.points_removed);
+  std::printf("least squares: PV %.4f um  RMS %.4f um\n", r.ls_peak_to_valley_mm * 1e3,
+              r.ls_rms_mm * 1e3);
+  std::printf("minimum zone:  %.4f um (%s)\n", r.minimum_zone.width_mm * 1e3,
+              r.minimum_zone.kind.c_str());
+  if (r.uncertainty.evaluated) {
+    const FlatnessUncertainty& u = r.uncertainty.minimum_zone;
+    std::printf("Monte Carlo (%d trials): u %.4f um, %.0f %% interval [%.4f, %.4f] um, noise bias "
+                "of the peak-to-valley %+.4f um (not subtracted)\n",
+                r.uncertainty.trials, u.u_mm * 1e3, 100 * r.uncertainty.coverage_probability,
+                u.interval_low_mm * 1e3, u.interval_high_mm * 1e3, u.noise_bias_mm * 1e3);
+  } else {
+    std::printf("uncertainty: %s\n", r.uncertainty.status.c_str());
+  }
+  for (const auto& w : r.warnings) std::printf("warning: %s\n", w.c_str());
+  return 0;
+}
+
 }  // namespace
 
 int run_evaluate(const std::vector<std::string>& args) {
-  if (args.empty()) throw UsageError("evaluate: expected a measurement: step (flatness: later)");
+  if (args.empty()) throw UsageError("evaluate: expected a measurement: step or flatness");
   const std::vector<std::string> rest(args.begin() + 1, args.end());
   if (args[0] == "step") return run_evaluate_step(rest);
-  if (args[0] == "flatness")
-    throw InputError("evaluate flatness: not yet supported in this build");
-  throw UsageError("evaluate: unknown measurement '" + args[0] + "' (known: step)");
+  if (args[0] == "flatness") return run_evaluate_flatness(rest);
+  throw UsageError("evaluate: unknown measurement '" + args[0] + "' (known: step, flatness)");
 }
 
 }  // namespace tracemet::cli

@@ -56,7 +56,11 @@ const std::vector<Command>& commands() {
                    "      [--edge-band F] [--loss tukey|huber|none]\n"
                    "      step heights against the artefact's certificate: GUM uncertainty per step\n"
                    "      (fit, calibration covariance, thermal, certificate), E_n, linearity and\n"
-                   "      with --mpe-um the ISO 14253-1 verdicts (exit code 1 unless all pass)",
+                   "      with --mpe-um the ISO 14253-1 verdicts (exit code 1 unless all pass)\n"
+                   "  evaluate flatness CLOUD.ply --out RESULT.json [--outliers none|k_sigma]\n"
+                   "      [--outlier-k K] [--mc-trials N] [--seed S]\n"
+                   "      least-squares and minimum-zone flatness, Monte Carlo uncertainty from the\n"
+                   "      cloud's per-point covariances (the noise bias of the PV is reported)",
        tracemet::cli::run_evaluate},
   };
   return table;

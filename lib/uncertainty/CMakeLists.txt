@@ -10,6 +10,7 @@ add_library(tracemet_uncertainty
   model.cpp
   gum.cpp
   monte_carlo.cpp
+  sampling.cpp
   uncertainty_json.cpp
   expression.cpp
   model_file.cpp)

@@ -8,6 +8,7 @@
 
 #include "core/error.h"
 #include "uncertainty/groups.h"
+#include "uncertainty/sampling.h"
 
 namespace tracemet::uncertainty {
 
@@ -120,11 +121,12 @@ InputSampler::InputSampler(const InputSet& inputs, const std::vector<std::string
       for (Eigen::Index b = 0; b < k; ++b) gc(a, b) = cov(members[a], members[b]);
     }
     // V = Q Λ Qᵀ, factor Q √Λ: valid for rank-deficient V (Cholesky is not).
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gc);
-    if (eig.info() != Eigen::Success)
+    try {
+      g.factor = covariance_factor(gc);
+    } catch (const NumericalError&) {
       throw NumericalError("Monte Carlo: eigen-decomposition of the covariance of '" +
                            names[members[0]] + "' and its correlated inputs failed");
-    g.factor = eig.eigenvectors() * eig.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
+    }
     g.student_t = !all_normal;
     g.dof = g.student_t ? first.dof : kInfiniteDof;
     groups_.push_back(g);
@@ -186,21 +188,6 @@ Eigen::MatrixXd whitening(const Eigen::MatrixXd& covariance, int* rank) {
         eig.eigenvectors().col(keep[r]).transpose() / std::sqrt(eig.eigenvalues()(keep[r]));
   *rank = static_cast<int>(keep.size());
   return w;
-}
-
-// q of JCGM 101 7.7.1: pM if an integer, else ⌊pM + ½⌋.
-long long coverage_count(double p, long long m) {
-  const double pm = p * static_cast<double>(m);
-  const double rounded = std::round(pm);
-  if (std::abs(pm - rounded) < 1e-9 * std::max(1.0, pm)) return static_cast<long long>(rounded);
-  return static_cast<long long>(std::floor(pm + 0.5));
-}
-
-// 0-based [low, high] indices of the probabilistically symmetric interval in sorted values.
-std::pair<long long, long long> symmetric_indices(double p, long long m) {
-  const long long q = coverage_count(p, m);
-  const long long r = ((m - q) % 2 == 0) ? (m - q) / 2 : (m - q + 1) / 2;  // 1-based
-  return {std::max(r - 1, 0LL), std::min(r - 1 + q, m - 1)};
 }
 
 struct BlockStats {

@@ -12,3 +12,8 @@ add_dependencies(test_evaluate_step_evaluation_test tracemet)
 # a real calibration covariance (~20 min on two cores; label "slow", not in the default run).
 tracemet_add_test(evaluate step_coverage_test LABELS slow TIMEOUT 5400
   LIBS tracemet_evaluate tracemet_sim tracemet_calib tracemet_triangulate tracemet_io tracemet_core)
+# Flatness: minimum zone, degenerate input, outliers and the small Monte Carlo cases (unit);
+# the statistical Monte Carlo checks re-evaluate the exact minimum zone ~8000 times (~3 min of
+# CPU): label "slow", not in the default run.
+tracemet_add_test(evaluate flatness_test LABELS unit LIBS tracemet_evaluate)
+tracemet_add_test(evaluate flatness_mc_test LABELS slow TIMEOUT 1200 LIBS tracemet_evaluate)

@@ -18,6 +18,7 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/json_reader.h"
+#include "evaluate/flatness.h"
 #include "evaluate/step_evaluation.h"
 #include "io/ply.h"
 #include "io/scan_dir.h"
@@ -279,17 +280,20 @@ TEST(StepEvaluationCli, WritesAResultWithItsSchema) {
   EXPECT_NE(r.out.find("linearity"), std::string::npos);
 }
 
-// Runs a failing evaluation: exit code, message contains `needle`, no result file.
-void expect_cli_error(const std::string& cloud, const std::string& cert, int code,
-                      const std::string& needle) {
+// Runs a failing `tracemet ARGS --out FILE`: exit code, message contains `needle`, no FILE.
+void expect_cli_failure(const std::string& args, int code, const std::string& needle) {
   const CliFixture& f = cli_fixture();
   const fs::path out = f.scratch / "bad_result.json";
   fs::remove(out);
-  const auto r = test::run_tracemet(
-      "evaluate step " + cloud + " --artefact " + cert + " --out " + out.string(), f.scratch);
+  const auto r = test::run_tracemet(args + " --out " + out.string(), f.scratch);
   EXPECT_EQ(r.exit_code, code) << r.err;
   EXPECT_NE(r.err.find(needle), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(out)) << "a failed evaluation wrote " << out;
+}
+
+void expect_cli_error(const std::string& cloud, const std::string& cert, int code,
+                      const std::string& needle) {
+  expect_cli_failure("evaluate step " + cloud + " --artefact " + cert, code, needle);
 }
 
 TEST(StepEvaluationCli, TooFewPointsOnAStepNamesIt) {
@@ -341,16 +345,107 @@ TEST(StepEvaluationCli, NanCoordinatesAreAnError) {
   }
 }
 
-TEST(StepEvaluationCli, FlatnessIsNotYetSupportedAndOptionsAreChecked) {
+// `evaluate flatness` on the step master's cloud writes its result. The cloud is a staircase, so
+// the zone tilts along the steps and is narrower than the 470 µm rise; the golden value is
+// CGAL::Width_3 (exact integer arithmetic) on all points of the cloud, which shares neither the
+// least-squares frame nor the hull with evaluate_flatness. The seed is a full uint64 (the
+// largest, which a double cannot hold). Bad option values are usage errors (exit code 2).
+TEST(StepEvaluationCli, FlatnessRunsAndOptionsAreChecked) {
   const CliFixture& f = cli_fixture();
-  auto r = test::run_tracemet("evaluate flatness " + f.cloud.string() + " --out x.json", f.scratch);
-  EXPECT_EQ(r.exit_code, 3);
-  EXPECT_NE(r.err.find("not yet supported"), std::string::npos) << r.err;
+  // Issue 5 acceptance for the minimum zone (flatness.h's frame bound is ~1e-13 relative here).
+  constexpr double kWidthRelTol = 1e-9;
+  constexpr int kTrials = 20;  // the least for a 95 % interval (JCGM 101 7.2.2)
+  constexpr std::uint64_t kSeed = std::numeric_limits<std::uint64_t>::max();
+  const fs::path out = f.scratch / "flat.json";
+  fs::remove(out);
+  auto r = test::run_tracemet("evaluate flatness " + f.cloud.string() + " --mc-trials " +
+                                  std::to_string(kTrials) + " --seed " + std::to_string(kSeed) +
+                                  " --out " + out.string(),
+                              f.scratch);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Json j = read_json_file(out.string());
+  EXPECT_EQ(j.at("schema"), "tracemet.flatness_evaluation/1");
+  const Json& res = j.at("result");
+  const PointCloud cloud = read_ply(f.cloud.string());
+  EXPECT_EQ(res.at("points").at("used").get<std::size_t>(), cloud.size());
+  const double mz_mm = res.at("minimum_zone").at("width_mm").get<double>();
+  const double reference_mm = cgal_width_3(cloud.xyz).width_mm;
+  std::printf("step master cloud: %zu points, minimum zone %.4f um (CGAL::Width_3 %.4f um), "
+              "LS PV %.4f um\n",
+              cloud.size(), mz_mm * 1e3, reference_mm * 1e3,
+              res.at("least_squares").at("peak_to_valley_mm").get<double>() * 1e3);
+  EXPECT_NEAR(mz_mm, reference_mm, kWidthRelTol * reference_mm);
+  EXPECT_GE(res.at("least_squares").at("peak_to_valley_mm").get<double>(), mz_mm);
+  EXPECT_TRUE(res.at("uncertainty").at("evaluated").get<bool>()) << dump_json(res);
+  EXPECT_EQ(res.at("uncertainty").at("trials").get<int>(), kTrials);
+  EXPECT_EQ(res.at("uncertainty").at("seed").get<std::uint64_t>(), kSeed);
+
+  const std::string flat = "evaluate flatness " + f.cloud.string();
+  expect_cli_failure(flat + " --outliers sometimes", 2, "--outliers: unknown outlier rule");
+  expect_cli_failure(flat + " --mc-trials 19", 2, "--mc-trials expects 0 or an integer in [20");
+  expect_cli_failure(flat + " --mc-trials 20.5", 2, "--mc-trials");  // not truncated to 20
+  expect_cli_failure(flat + " --mc-trials -20", 2, "--mc-trials");
+  expect_cli_failure(flat + " --seed 1.5", 2, "--seed expects a non-negative integer");
+  expect_cli_failure(flat + " --seed 1e3", 2, "--seed");
+  expect_cli_failure(flat + " --outlier-k 1", 2, "--outlier-k");
   r = test::run_tracemet("evaluate step " + f.cloud.string() + " --artefact " +
-                             sim_certificate_path().string() + " --temperature 20 --out x.json",
+                             sim_certificate_path().string() + " --temperature 20 --out " +
+                             (f.scratch / "x.json").string(),
                          f.scratch);
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_NE(r.err.find("--u-temperature"), std::string::npos) << r.err;
+}
+
+// Bad flats through the program: a clear error (exit code 3, InputError) and no result file.
+TEST(StepEvaluationCli, FlatnessOfBadCloudsIsAnError) {
+  const CliFixture& f = cli_fixture();
+  Rng rng(seed_from_name("StepEvaluationCli.FlatnessOfBadCloudsIsAnError"));
+  const Eigen::Vector3d dir = Eigen::Vector3d(0.3, -0.8, 0.5).normalized();
+  PointCloud line, plane;
+  for (int i = 0; i < 200; ++i) {
+    line.xyz.push_back(Eigen::Vector3d(10, 20, 30) + (50.0 * rng.uniform()) * dir);
+    plane.xyz.push_back({50.0 * rng.uniform(), 50.0 * rng.uniform(), 1e-3 * rng.normal()});
+  }
+  const fs::path line_path = f.scratch / "flat_collinear.ply";
+  write_ply(line_path.string(), line);
+  expect_cli_failure("evaluate flatness " + line_path.string(), 3, "(nearly) collinear");
+
+  plane.xyz[17].z() = std::numeric_limits<double>::quiet_NaN();
+  const fs::path nan_path = f.scratch / "flat_nan.ply";
+  write_file_atomic(nan_path.string(), encode_ply(plane));
+  expect_cli_failure("evaluate flatness " + nan_path.string(), 3, "vertex 17");
+
+  // Monte Carlo asked for explicitly on a cloud without per-point covariances.
+  plane.xyz[17].z() = 0.0;
+  const fs::path plain_path = f.scratch / "flat_plain.ply";
+  write_ply(plain_path.string(), plane);
+  expect_cli_failure("evaluate flatness " + plain_path.string() + " --mc-trials 100", 3,
+                     "no per-point covariance");
+}
+
+// The default trial count on a cloud without per-point covariances: evaluated without
+// uncertainty, and the result and the console say so.
+TEST(StepEvaluationCli, FlatnessWithoutCovarianceSaysTheUncertaintyWasNotEvaluated) {
+  const CliFixture& f = cli_fixture();
+  Rng rng(seed_from_name("StepEvaluationCli.FlatnessWithoutCovarianceSaysTheUncertaintyWasNot"));
+  PointCloud plane;
+  for (int i = 0; i < 200; ++i)
+    plane.xyz.push_back({50.0 * rng.uniform(), 50.0 * rng.uniform(), 1e-3 * rng.normal()});
+  const fs::path plain_path = f.scratch / "flat_plain_default.ply";
+  write_ply(plain_path.string(), plane);
+  const fs::path out = f.scratch / "flat_plain.json";
+  fs::remove(out);
+  const auto r = test::run_tracemet(
+      "evaluate flatness " + plain_path.string() + " --out " + out.string(), f.scratch);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Json res = read_json_file(out.string()).at("result");
+  EXPECT_FALSE(res.at("uncertainty").at("evaluated").get<bool>());
+  EXPECT_EQ(res.at("uncertainty").at("status"), "not evaluated: cloud has no per-point covariance");
+  EXPECT_EQ(res.at("uncertainty").at("trials").get<int>(), 0);
+  const auto warnings = res.at("warnings").get<std::vector<std::string>>();
+  ASSERT_EQ(warnings.size(), 1u) << dump_json(res);
+  EXPECT_NE(warnings[0].find("the uncertainty was not evaluated"), std::string::npos);
+  EXPECT_NE(r.out.find("warning: the uncertainty was not evaluated"), std::string::npos) << r.out;
 }
 
 }  // namespace

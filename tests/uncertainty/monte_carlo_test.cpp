@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "test_util.h"
+#include "uncertainty/sampling.h"
 #include "uncertainty/uncertainty_json.h"
 
 namespace tracemet::uncertainty {
@@ -398,6 +399,43 @@ TEST(NumericalTolerance, Jcgm101Clause792) {
   EXPECT_DOUBLE_EQ(numerical_tolerance(0.000123, 2), 0.000005);
   EXPECT_DOUBLE_EQ(numerical_tolerance(0.0999, 2), 0.005);  // rounds to 0.10 → c = 10, l = −2
   EXPECT_DOUBLE_EQ(numerical_tolerance(35.0e-6, 1), 5e-6);  // 3.5e-5 → c = 4, l = −5
+}
+
+// The shared building blocks (sampling.h), also used by evaluate/flatness.
+// Golden indices from JCGM 101 §7.7.1 by hand: M = 20, p = 0.95: q = pM = 19 (an integer),
+// r = (M − q + 1)/2 = 1, interval [y_(1), y_(20)] = 0-based [0, 19]; M = 1000: q = 950,
+// r = 25, [y_(25), y_(975)] = [24, 974]; M = 999: pM = 949.05, q = ⌊949.55⌋ = 949, r = 25,
+// [24, 973]; M = 50: pM = 47.5, q = 48, r = 1, [0, 48].
+TEST(MonteCarloSampling, SymmetricIndicesFollowJcgm101) {
+  EXPECT_EQ(coverage_count(0.95, 20), 19);
+  EXPECT_EQ(symmetric_indices(0.95, 20), std::make_pair(0LL, 19LL));
+  EXPECT_EQ(symmetric_indices(0.95, 1000), std::make_pair(24LL, 974LL));
+  EXPECT_EQ(coverage_count(0.95, 999), 949);
+  EXPECT_EQ(symmetric_indices(0.95, 999), std::make_pair(24LL, 973LL));
+  EXPECT_EQ(coverage_count(0.95, 50), 48);
+  EXPECT_EQ(symmetric_indices(0.95, 50), std::make_pair(0LL, 48LL));
+}
+
+// F·Fᵀ = V for a full-rank and a rank-1 covariance (where Cholesky fails); the eigenvalues are
+// returned before clamping, so a caller sees a negative one.
+TEST(MonteCarloSampling, CovarianceFactorReproducesTheCovariance) {
+  // Backward error of the symmetric eigen-decomposition: a small multiple of ε·‖V‖ (‖V‖ <= 5).
+  constexpr double kTol = 20 * 2.2e-16 * 5;
+  Eigen::Matrix3d full;
+  full << 4, 1, 0.5, 1, 3, 0.2, 0.5, 0.2, 2;
+  Eigen::Vector3d l;
+  const Eigen::Matrix3d f = covariance_factor(full, &l);
+  EXPECT_LT((f * f.transpose() - full).cwiseAbs().maxCoeff(), kTol);
+  EXPECT_GT(l.minCoeff(), 0.0);
+  const Eigen::Vector3d v(0.6, 0.0, 0.8);
+  const Eigen::MatrixXd rank1 = v * v.transpose();
+  Eigen::VectorXd lx;
+  const Eigen::MatrixXd g = covariance_factor(rank1, &lx);
+  EXPECT_LT((g * g.transpose() - rank1).cwiseAbs().maxCoeff(), kTol);
+  Eigen::Matrix3d indefinite = Eigen::Matrix3d::Identity();
+  indefinite(2, 2) = -1.0;
+  (void)covariance_factor(indefinite, &l);
+  EXPECT_EQ(l(0), -1.0);
 }
 
 }  // namespace

@@ -1,0 +1,489 @@
+#include "evaluate/flatness.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/info.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "core/error.h"
+#include "core/random.h"
+#include "evaluate/flatness_internal.h"
+#include "uncertainty/sampling.h"
+
+namespace tracemet {
+
+namespace {
+
+using Points = std::vector<Eigen::Vector3d>;
+
+// A covariance eigenvalue below −kPsdTolerance·λ_max is an error; above it is clamped to 0
+// (the PLY stores covariances as float).
+constexpr double kPsdTolerance = 1e-6;
+// A zone normal further than this from the LS normal means the points are not a flat patch.
+constexpr double kZoneTiltWarningRad = 1.0 * M_PI / 180.0;
+
+std::string fmt(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+void check_points(const Points& points) {
+  if (points.size() < kMinFlatnessPoints)
+    throw InputError("flatness: fewer than " + std::to_string(kMinFlatnessPoints) +
+                     " points (got " + std::to_string(points.size()) + ")");
+  static const char* axis[3] = {"x", "y", "z"};
+  for (std::size_t i = 0; i < points.size(); ++i)
+    for (int k = 0; k < 3; ++k) {
+      const double x = points[i][k];
+      const std::string where = "flatness: point " + std::to_string(i) + " has ";
+      if (!std::isfinite(x))
+        throw InputError(where + "a non-finite " + axis[k] + " coordinate (" + fmt(x) + ")");
+      if (std::abs(x) > kMaxFlatnessCoordinateMm)
+        throw InputError(where + axis[k] + " = " + fmt(x) + " mm, beyond ±" +
+                         fmt(kMaxFlatnessCoordinateMm) + " mm (coordinates are in mm)");
+      if (x != 0.0 && std::abs(x) < kMinNonzeroFlatnessCoordinateMm)
+        throw InputError(where + axis[k] + " = " + fmt(x) + " mm: nonzero magnitudes below " +
+                         fmt(kMinNonzeroFlatnessCoordinateMm) +
+                         " mm are rejected (they make the exact arithmetic's integers over a "
+                         "thousand bits long); set it to 0");
+    }
+}
+
+// ---- least-squares plane -----------------------------------------------------------------
+
+// InputError "flatness: <what>"; after the outlier removal (outlier_k given) NumericalError:
+// the input was valid, the removal made it degenerate.
+[[noreturn]] void throw_not_a_plane(const std::string& what, const double* outlier_k) {
+  if (outlier_k)
+    throw NumericalError("flatness: after the outlier removal (k = " + fmt(*outlier_k) +
+                         "): " + what + "; increase outlier_k");
+  throw InputError("flatness: " + what);
+}
+
+// LS plane of points[idx] (fit_plane), or InputError (NumericalError after the outlier
+// removal, outlier_k given) when the points do not define one: coincident, or (nearly)
+// collinear in the sense of kMinInPlaneExtentRatio.
+PlaneFit fit_ls(const Points& points, const std::vector<std::size_t>& idx,
+                const double* outlier_k) {
+  PlaneFit f;
+  try {
+    f = fit_plane(points, idx);
+  } catch (const NumericalError&) {
+    // fit_plane's own limit (in-plane extent ratio <= 1e-6), below ours.
+    const bool coincide = std::all_of(idx.begin(), idx.end(),
+                                      [&](std::size_t i) { return points[i] == points[idx[0]]; });
+    throw_not_a_plane(coincide ? "all " + std::to_string(idx.size()) + " points coincide"
+                               : "points are (nearly) collinear: in-plane extent below 1e-6 of "
+                                 "the major extent; no plane is defined",
+                      outlier_k);
+  }
+  const Eigen::Vector3d& s = f.scatter_singular_values;
+  const double n = static_cast<double>(f.count);
+  const double major = std::sqrt(s(0) / n), minor = std::sqrt(s(1) / n);
+  if (minor < kMinInPlaneExtentRatio * major)
+    throw_not_a_plane("points are (nearly) collinear: in-plane extent " + fmt(minor) +
+                          " mm (RMS) of " + fmt(major) + " mm (ratio " + fmt(minor / major) +
+                          " < " + fmt(kMinInPlaneExtentRatio) +
+                          "): no plane is defined (a single profile is not a surface)",
+                      outlier_k);
+  return f;
+}
+
+// ---- minimum zone ---------------------------------------------------------------------------
+
+// Minimum zone of `points` (the input doubles themselves: exact arithmetic needs no frame);
+// `up` orients the normal (the LS normal). One exact coplanarity test, then the hull vertices
+// and Width_3 on them without testing again.
+MinimumZone minimum_zone_of(const Points& points, const Eigen::Vector3d& up) {
+  MinimumZone z;
+  if (all_points_coplanar(points)) {
+    // Width exactly 0: the plane through three non-collinear points.
+    const Eigen::Vector3d& a = points[0];
+    std::size_t ib = 1;
+    for (std::size_t i = 1; i < points.size(); ++i)
+      if ((points[i] - a).squaredNorm() > (points[ib] - a).squaredNorm()) ib = i;
+    std::size_t ic = 0;
+    double best = -1;
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const double d = (points[ib] - a).cross(points[i] - a).squaredNorm();
+      if (d > best) best = d, ic = i;
+    }
+    Eigen::Vector3d n = (points[ib] - a).cross(points[ic] - a).normalized();
+    if (n.dot(up) < 0) n = -n;
+    z.width_mm = 0.0;
+    z.normal = n;
+    z.lower_offset_mm = z.upper_offset_mm = n.dot(a);
+    z.kind = "coplanar";
+    z.critical_points = {0, ib, ic};
+    return z;
+  }
+  // The width of a set is that of its hull vertices; Width_3's exact arithmetic is only
+  // affordable on those.
+  const std::vector<std::size_t> hull = flatness_internal::hull_vertices_not_coplanar(points);
+  Points hv;
+  hv.reserve(hull.size());
+  for (std::size_t i : hull) hv.push_back(points[i]);
+  const ExactWidth w = flatness_internal::width_not_coplanar(hv);
+  const Eigen::Vector3d n = w.normal.dot(up) < 0 ? Eigen::Vector3d(-w.normal) : w.normal;
+  const Eigen::Matrix<long double, 3, 1> nl = n.cast<long double>();
+  long double lo = INFINITY, hi = -INFINITY;
+  for (const auto& v : hv) {
+    const long double s = nl.dot(v.cast<long double>());
+    lo = std::min(lo, s);
+    hi = std::max(hi, s);
+  }
+  z.width_mm = w.width_mm;
+  z.normal = n;
+  z.lower_offset_mm = static_cast<double>(lo);
+  z.upper_offset_mm = static_cast<double>(hi);
+  // Width_3 names its planes in no particular order: the one through the lower support first.
+  int first = 0;
+  if (!w.on_plane[0].empty() && !w.on_plane[1].empty() &&
+      n.dot(hv[w.on_plane[0].front()]) > n.dot(hv[w.on_plane[1].front()]))
+    first = 1;
+  for (int k : {first, 1 - first})
+    for (std::size_t i : w.on_plane[k]) z.critical_points.push_back(hull[i]);
+  // Only extreme points are hull vertices, so 3 of them on one plane span a facet.
+  z.kind = std::max(w.on_plane[0].size(), w.on_plane[1].size()) >= 3 ? "face-vertex" : "edge-edge";
+  z.hull_vertices = hv.size();
+  return z;
+}
+
+std::vector<std::size_t> iota(std::size_t n) {
+  std::vector<std::size_t> v(n);
+  for (std::size_t i = 0; i < n; ++i) v[i] = i;
+  return v;
+}
+
+// ---- Monte Carlo ----------------------------------------------------------------------------
+
+std::uint64_t splitmix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+// F with F·Fᵀ = C (uncertainty::covariance_factor). InputError naming the point when C is
+// non-finite or not positive semi-definite.
+Eigen::Matrix3d point_covariance_factor(const Eigen::Matrix3d& c, std::size_t point) {
+  if (!c.allFinite())
+    throw InputError("flatness: point " + std::to_string(point) +
+                     " has a non-finite covariance term");
+  Eigen::Vector3d l;
+  const Eigen::Matrix3d f = uncertainty::covariance_factor(c, &l);
+  if (l(0) < -kPsdTolerance * std::max(l(2), 0.0) || l(2) < 0.0)
+    throw InputError("flatness: point " + std::to_string(point) +
+                     ": covariance is not positive semi-definite (eigenvalue " + fmt(l(0)) +
+                     " mm²)");
+  return f;
+}
+
+struct TrialValues {
+  double mz = 0.0, pv = 0.0, rms = 0.0;
+};
+
+FlatnessUncertainty summarise(double value, std::vector<double> v, double p) {
+  FlatnessUncertainty u;
+  u.value_mm = value;
+  const std::size_t m = v.size();
+  long double s = 0;
+  for (double x : v) s += x;
+  const long double mean = s / m;
+  long double ss = 0;
+  for (double x : v) ss += (x - mean) * (x - mean);
+  u.mc_mean_mm = static_cast<double>(mean);
+  u.u_mm = m > 1 ? static_cast<double>(std::sqrt(ss / (m - 1))) : 0.0;
+  u.expanded_mm = 2.0 * u.u_mm;
+  std::sort(v.begin(), v.end());
+  const auto [lo, hi] = uncertainty::symmetric_indices(p, static_cast<long long>(m));
+  u.interval_low_mm = v[static_cast<std::size_t>(lo)];
+  u.interval_high_mm = v[static_cast<std::size_t>(hi)];
+  u.noise_bias_mm = u.mc_mean_mm - value;
+  return u;
+}
+
+}  // namespace
+
+std::string to_string(FlatnessOutlierRule rule) {
+  return rule == FlatnessOutlierRule::kSigma ? "k_sigma" : "none";
+}
+
+FlatnessOutlierRule parse_flatness_outlier_rule(const std::string& name,
+                                                const std::string& where) {
+  if (name == "none") return FlatnessOutlierRule::kNone;
+  if (name == "k_sigma") return FlatnessOutlierRule::kSigma;
+  throw InputError(where + ": unknown outlier rule \"" + name + "\" (known: none, k_sigma)");
+}
+
+void FlatnessOptions::validate() const {
+  const std::string w = "flatness options";
+  require(std::isfinite(outlier_k) && outlier_k >= 2.0, w, "outlier_k must be >= 2");
+  require(outlier_max_iterations >= 1, w, "outlier_max_iterations must be >= 1");
+  require(coverage_probability > 0.0 && coverage_probability < 1.0, w,
+          "coverage_probability must be in (0, 1)");
+  require(monte_carlo_trials >= 0, w, "monte_carlo_trials must be >= 0");
+  if (monte_carlo_trials > 0)
+    require(monte_carlo_trials >= std::ceil(1.0 / (1.0 - coverage_probability) - 1e-9), w,
+            "monte_carlo_trials must be 0 or >= 1/(1 - coverage_probability) (JCGM 101 7.2.2)");
+  require(threads >= 0, w, "threads must be >= 0");
+}
+
+MinimumZone minimum_zone(const std::vector<Eigen::Vector3d>& points) {
+  check_points(points);
+  const PlaneFit f = fit_ls(points, iota(points.size()), nullptr);  // rejects collinear sets
+  return minimum_zone_of(points, f.plane.normal);
+}
+
+FlatnessResult evaluate_flatness(const std::vector<Eigen::Vector3d>& points,
+                                 const std::vector<Eigen::Matrix3d>& covariances,
+                                 const FlatnessOptions& options) {
+  options.validate();
+  check_points(points);
+  if (!covariances.empty() && covariances.size() != points.size())
+    throw InputError("flatness: " + std::to_string(covariances.size()) + " covariances for " +
+                     std::to_string(points.size()) + " points");
+  const bool no_covariance = covariances.empty();
+  if (options.monte_carlo_trials > 0 && no_covariance &&
+      !options.skip_uncertainty_without_covariance)
+    throw InputError(
+        "flatness: the points have no per-point covariance (PLY properties cxx..czz), so the "
+        "Monte Carlo uncertainty cannot be evaluated; set monte_carlo_trials = 0 to evaluate "
+        "flatness without uncertainty");
+
+  FlatnessResult r;
+  r.options = options;
+  r.points_given = points.size();
+  r.outlier_rule = options.outlier_rule;
+  r.outlier_k = options.outlier_rule == FlatnessOutlierRule::kSigma ? options.outlier_k : 0.0;
+
+  // Outlier removal (iterated k·σ on the LS residuals) and the final LS fit.
+  std::vector<std::size_t> used = iota(points.size());
+  PlaneFit f = fit_ls(points, used, nullptr);
+  if (options.outlier_rule == FlatnessOutlierRule::kSigma) {
+    bool settled = false;
+    for (int it = 0; it < options.outlier_max_iterations; ++it) {
+      ++r.outlier_iterations;
+      const double limit = options.outlier_k * f.rms_mm;
+      r.outlier_sigma_mm = f.rms_mm;
+      std::vector<std::size_t> keep;
+      keep.reserve(used.size());
+      for (std::size_t i : used) {
+        if (std::abs(f.plane.signed_distance(points[i])) > limit)
+          r.removed_points.push_back(i);
+        else
+          keep.push_back(i);
+      }
+      if (keep.size() == used.size()) {
+        settled = true;
+        break;
+      }
+      // Unreachable for outlier_k >= 2 (flatness.h); a guard.
+      if (keep.size() < kMinFlatnessPoints)
+        throw NumericalError("flatness: outlier removal (k = " + fmt(options.outlier_k) +
+                             ") left " + std::to_string(keep.size()) + " of " +
+                             std::to_string(points.size()) + " points (fewer than " +
+                             std::to_string(kMinFlatnessPoints) + "); increase outlier_k");
+      used.swap(keep);
+      f = fit_ls(points, used, &options.outlier_k);
+    }
+    if (!settled) {
+      r.outlier_sigma_mm = f.rms_mm;
+      r.warnings.push_back("outlier removal still removing points after " +
+                           std::to_string(options.outlier_max_iterations) +
+                           " iterations (outlier_max_iterations)");
+    }
+    std::sort(r.removed_points.begin(), r.removed_points.end());
+  }
+  r.points_used = used.size();
+  r.points_removed = r.removed_points.size();
+
+  r.ls_point = f.centroid;
+  r.ls_plane = f.plane;
+  r.ls_peak_to_valley_mm = f.residual_max_mm - f.residual_min_mm;
+  r.ls_rms_mm = f.rms_mm;
+  r.ls_residual_min_mm = f.residual_min_mm;
+  r.ls_residual_max_mm = f.residual_max_mm;
+  const Eigen::Vector3d& sv = f.scatter_singular_values;
+  if (sv(2) > kPoorNormalEigenRatio * sv(1))
+    r.warnings.push_back(
+        "the least-squares normal is poorly defined: the RMS thickness of the points along it (" +
+        fmt(std::sqrt(sv(2) / f.count)) + " mm) is " + fmt(std::sqrt(sv(2) / sv(1))) +
+        " of their minor in-plane RMS extent (" + fmt(std::sqrt(sv(1) / f.count)) +
+        " mm), above " + fmt(std::sqrt(kPoorNormalEigenRatio)) +
+        ": the points are not one flat surface patch, so the flatness refers to an arbitrary "
+        "direction");
+
+  Points kept;
+  kept.reserve(used.size());
+  for (std::size_t i : used) kept.push_back(points[i]);
+  r.minimum_zone = minimum_zone_of(kept, r.ls_plane.normal);
+  for (std::size_t& c : r.minimum_zone.critical_points) c = used[c];
+  if (r.minimum_zone.kind == "coplanar")
+    r.warnings.push_back("all " + std::to_string(kept.size()) +
+                         " points are exactly coplanar (minimum zone 0): measured points are "
+                         "not; check that the cloud was not projected onto a plane, synthesised "
+                         "or taken from a single laser plane");
+  r.zone_tilt_rad =
+      std::acos(std::min(1.0, std::abs(r.minimum_zone.normal.dot(r.ls_plane.normal))));
+  if (r.zone_tilt_rad > kZoneTiltWarningRad)
+    r.warnings.push_back("the minimum-zone normal is " + fmt(r.zone_tilt_rad * 180.0 / M_PI) +
+                         " deg from the least-squares normal: the points do not look like one "
+                         "flat surface patch");
+
+  // Monte Carlo.
+  FlatnessMonteCarlo& mc = r.uncertainty;
+  mc.seed = options.seed;
+  mc.coverage_probability = options.coverage_probability;
+  if (options.monte_carlo_trials == 0 || no_covariance) {
+    mc.trials = 0;
+    mc.status = options.monte_carlo_trials == 0 ? "not evaluated: monte_carlo_trials = 0"
+                                                : "not evaluated: cloud has no per-point covariance";
+    r.warnings.push_back(
+        "the uncertainty was not evaluated (" +
+        std::string(options.monte_carlo_trials == 0
+                        ? "monte_carlo_trials = 0"
+                        : "the cloud has no per-point covariance, PLY properties cxx..czz, so "
+                          "the Monte Carlo has nothing to sample") +
+        "): the flatness values carry no uncertainty");
+  } else {
+    std::vector<Eigen::Matrix3d> factor(used.size());
+    for (std::size_t k = 0; k < used.size(); ++k)
+      factor[k] = point_covariance_factor(covariances[used[k]], used[k]);
+    const int m = options.monte_carlo_trials;
+    std::vector<TrialValues> trial(m);
+    // Each trial has its own random stream and slot, so the result does not depend on the
+    // threads; an exception in a trial cancels the loop and is rethrown here by TBB.
+    auto run_trials = [&](const tbb::blocked_range<int>& range) {
+      Points q(kept.size());
+      for (int t = range.begin(); t != range.end(); ++t) {
+        Rng rng(splitmix64(options.seed ^ splitmix64(static_cast<std::uint64_t>(t) + 1)));
+        for (std::size_t k = 0; k < kept.size(); ++k) {
+          const double z0 = rng.normal(), z1 = rng.normal(), z2 = rng.normal();
+          q[k] = kept[k] + factor[k] * Eigen::Vector3d(z0, z1, z2);
+        }
+        const PlaneFit ft = fit_plane(q);
+        trial[t].pv = ft.residual_max_mm - ft.residual_min_mm;
+        trial[t].rms = ft.rms_mm;
+        trial[t].mz = minimum_zone_of(q, ft.plane.normal).width_mm;
+      }
+    };
+    // More threads than TBB may run (its default concurrency, the cores of the process) only
+    // makes TBB warn: clamped.
+    tbb::task_arena arena(options.threads > 0
+                              ? std::min(options.threads, tbb::info::default_concurrency())
+                              : tbb::task_arena::automatic);
+    arena.execute([&] { tbb::parallel_for(tbb::blocked_range<int>(0, m), run_trials); });
+    std::vector<double> mz(m), pv(m), rms(m);
+    for (int t = 0; t < m; ++t) mz[t] = trial[t].mz, pv[t] = trial[t].pv, rms[t] = trial[t].rms;
+    const double p = options.coverage_probability;
+    mc.minimum_zone = summarise(r.minimum_zone.width_mm, std::move(mz), p);
+    mc.ls_peak_to_valley = summarise(r.ls_peak_to_valley_mm, std::move(pv), p);
+    mc.ls_rms = summarise(r.ls_rms_mm, std::move(rms), p);
+    mc.trials = m;
+    mc.evaluated = true;
+    mc.status = "ok";
+  }
+  r.status = "ok";
+  return r;
+}
+
+FlatnessResult evaluate_flatness(const PointCloud& cloud, const FlatnessOptions& options) {
+  std::vector<Eigen::Matrix3d> cov;
+  if (cloud.has_covariance()) {
+    cov.reserve(cloud.size());
+    for (const auto& c : cloud.covariance_mm2) cov.push_back(unpack_covariance(c));
+  }
+  return evaluate_flatness(cloud.xyz, cov, options);
+}
+
+Json to_json(const FlatnessOptions& o) {
+  return {{"outlier_rule", to_string(o.outlier_rule)},
+          {"outlier_k", o.outlier_k},
+          {"outlier_max_iterations", o.outlier_max_iterations},
+          {"monte_carlo_trials", o.monte_carlo_trials},
+          {"skip_uncertainty_without_covariance", o.skip_uncertainty_without_covariance},
+          {"coverage_probability", o.coverage_probability},
+          {"seed", o.seed},
+          {"threads", o.threads}};
+}
+
+namespace {
+Json uncertainty_json(const FlatnessUncertainty& u) {
+  return {{"value_mm", u.value_mm},
+          {"value_um", u.value_mm * 1e3},
+          {"mc_mean_mm", u.mc_mean_mm},
+          {"u_mm", u.u_mm},
+          {"u_um", u.u_mm * 1e3},
+          {"expanded_uncertainty_k2_mm", u.expanded_mm},
+          {"coverage_interval_mm", Json::array({u.interval_low_mm, u.interval_high_mm})},
+          {"noise_bias_mm", u.noise_bias_mm},
+          {"noise_bias_um", u.noise_bias_mm * 1e3}};
+}
+}  // namespace
+
+Json to_json(const FlatnessResult& r) {
+  const MinimumZone& z = r.minimum_zone;
+  Json mz = {{"width_mm", z.width_mm},
+             {"width_um", z.width_mm * 1e3},
+             {"normal", to_json(z.normal)},
+             {"lower_offset_mm", z.lower_offset_mm},
+             {"upper_offset_mm", z.upper_offset_mm},
+             {"kind", z.kind},
+             {"critical_points", z.critical_points},
+             {"tilt_from_least_squares_rad", r.zone_tilt_rad},
+             {"hull_vertices", z.hull_vertices},
+             {"method",
+              "hull vertices of the input points (CGAL::extreme_points_3, exact predicates), "
+              "then CGAL::Width_3 on them in exact integer arithmetic"}};
+  Json ls = {{"normal", to_json(r.ls_plane.normal)},
+             {"d_mm", r.ls_plane.d},
+             {"point_mm", to_json(r.ls_point)},
+             {"peak_to_valley_mm", r.ls_peak_to_valley_mm},
+             {"peak_to_valley_um", r.ls_peak_to_valley_mm * 1e3},
+             {"rms_mm", r.ls_rms_mm},
+             {"rms_um", r.ls_rms_mm * 1e3},
+             {"residual_min_mm", r.ls_residual_min_mm},
+             {"residual_max_mm", r.ls_residual_max_mm}};
+  Json outliers = {{"rule", to_string(r.outlier_rule)},
+                   {"k", r.outlier_k},
+                   {"iterations", r.outlier_iterations},
+                   {"sigma_mm", r.outlier_sigma_mm},
+                   {"removed", r.points_removed},
+                   {"removed_indices", r.removed_points}};
+  const FlatnessMonteCarlo& mc = r.uncertainty;
+  Json unc = {{"evaluated", mc.evaluated},
+              {"status", mc.status},
+              {"method",
+               "Monte Carlo (JCGM 101): independent normal deviates with each point's covariance "
+               "(covariance_mm2), LS and minimum-zone flatness re-evaluated per trial; the noise "
+               "bias E[F_MC] - F is reported, not subtracted"},
+              {"trials", mc.trials},
+              {"seed", mc.seed},
+              {"coverage_probability", mc.coverage_probability}};
+  if (mc.evaluated) {
+    unc["minimum_zone"] = uncertainty_json(mc.minimum_zone);
+    unc["ls_peak_to_valley"] = uncertainty_json(mc.ls_peak_to_valley);
+    unc["ls_rms"] = uncertainty_json(mc.ls_rms);
+  }
+  return {{"schema", kFlatnessSchema},
+          {"software", std::string("tracemet ") + TRACEMET_VERSION},
+          {"status", r.status},
+          {"points",
+           {{"given", r.points_given}, {"used", r.points_used}, {"removed", r.points_removed}}},
+          {"outliers", outliers},
+          {"least_squares", ls},
+          {"minimum_zone", mz},
+          {"uncertainty", unc},
+          {"warnings", r.warnings},
+          {"options", to_json(r.options)}};
+}
+
+}  // namespace tracemet
