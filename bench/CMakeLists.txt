@@ -29,3 +29,22 @@ add_custom_target(bench DEPENDS bench_stripe bench_calibrate bench_point_uncerta
 add_executable(bench_flatness bench_flatness.cpp)
 target_link_libraries(bench_flatness PRIVATE tracemet_evaluate benchmark::benchmark)
 add_dependencies(bench bench_flatness)
+
+# ICP against PCL's (bench/README.md "bench_align"). PCL only in pcl_icp.cpp, compiled with the
+# definitions its config exports (PITFALLS.md: C++14-built PCL 1.13 and Eigen over-alignment).
+find_package(MPI COMPONENTS C)
+find_package(PCL 1.10 CONFIG COMPONENTS common kdtree search registration)
+if(PCL_FOUND)
+  add_library(tracemet_bench_pcl STATIC pcl_icp.cpp)
+  target_include_directories(tracemet_bench_pcl PRIVATE ${PCL_INCLUDE_DIRS})
+  target_compile_definitions(tracemet_bench_pcl PRIVATE ${PCL_DEFINITIONS}
+    EIGEN_HAS_CXX17_OVERALIGN=0)
+  target_link_libraries(tracemet_bench_pcl PUBLIC Eigen3::Eigen PRIVATE ${PCL_LIBRARIES})
+  add_executable(bench_align bench_align.cpp)
+  target_include_directories(bench_align PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(bench_align PRIVATE tracemet_evaluate tracemet_bench_pcl
+    benchmark::benchmark)
+  add_dependencies(bench bench_align)
+else()
+  message(STATUS "PCL not found: bench_align (ICP against PCL) is not built")
+endif()

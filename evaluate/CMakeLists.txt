@@ -1,7 +1,9 @@
 add_library(tracemet_evaluate step_height.cpp artefact_certificate.cpp decision.cpp
   parallel_planes.cpp step_evaluation.cpp
   # Master-piece frame chain (seed 001 §4.2): 3-2-1 datum frames and eq 23, with covariances.
-  uncertain_transform.cpp datum_frame.cpp frame_chain.cpp)
+  uncertain_transform.cpp datum_frame.cpp frame_chain.cpp
+  # CAD alignment and deviations (seed 004 §3.6.2); the AABB tree is in tracemet_evaluate_cgal.
+  mesh_distance.cpp align.cpp deviation.cpp deviation_map.cpp)
 target_include_directories(tracemet_evaluate PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tracemet_evaluate PUBLIC tracemet_triangulate tracemet_uncertainty
   tracemet_geometry tracemet_core)
@@ -17,3 +19,7 @@ target_link_libraries(tracemet_evaluate_cgal PUBLIC tracemet_geometry tracemet_c
 find_package(TBB REQUIRED CONFIG)
 target_sources(tracemet_evaluate PRIVATE flatness.cpp)
 target_link_libraries(tracemet_evaluate PUBLIC tracemet_evaluate_cgal PRIVATE TBB::tbb)
+# The mesh distance's AABB tree (CGAL) goes to the same CGAL-only target.
+target_sources(tracemet_evaluate_cgal PRIVATE mesh_distance_cgal.cpp)
+# The deviation colour map (deviation_map.cpp) draws and encodes with OpenCV.
+target_link_libraries(tracemet_evaluate PRIVATE opencv_imgproc opencv_imgcodecs)

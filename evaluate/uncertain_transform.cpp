@@ -42,6 +42,24 @@ Vector6d pose_difference(const Eigen::Isometry3d& b_from_a, const Eigen::Isometr
   return d;
 }
 
+Vector6d pose_difference_about(const Eigen::Isometry3d& to, const Eigen::Isometry3d& from,
+                               const Eigen::Vector3d& centre) {
+  const Eigen::Isometry3d d = to * from.inverse();
+  const Eigen::AngleAxisd aa(Eigen::Matrix3d(d.linear()));
+  Vector6d x;
+  x << aa.angle() * aa.axis(), d.translation() - centre + d.linear() * centre;
+  return x;
+}
+
+Matrix6d covariance_about_origin(const Matrix6d& covariance_about_centre,
+                                 const Eigen::Isometry3d& b_from_a, const Eigen::Vector3d& centre) {
+  const Eigen::Vector3d r = b_from_a.translation() - centre;
+  Matrix6d J = Matrix6d::Identity();
+  // δt = δ + ω × r = δ − [r]× ω
+  J.block<3, 3>(3, 0) << 0, r.z(), -r.y(), -r.z(), 0, r.x(), r.y(), -r.x(), 0;
+  return J * covariance_about_centre * J.transpose();
+}
+
 void check_uncertain_transform(const UncertainTransform& t, double rotation_tolerance,
                                const std::string& where) {
   const Eigen::Matrix3d r = t.value.linear();

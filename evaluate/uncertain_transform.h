@@ -35,6 +35,20 @@ struct UncertainTransform {
 [[nodiscard]] Vector6d pose_difference(const Eigen::Isometry3d& b_from_a,
                                        const Eigen::Isometry3d& reference);
 
+// The same difference with the rotation taken about `centre` (a point of frame b) instead of
+// a's origin: to = [Exp(ω), centre − Exp(ω)·centre + δ] ∘ from. ICP (evaluate/align.h) states
+// its pose covariance in this form about the scan centroid, where rotation and translation
+// are uncorrelated.
+[[nodiscard]] Vector6d pose_difference_about(const Eigen::Isometry3d& to,
+                                             const Eigen::Isometry3d& from,
+                                             const Eigen::Vector3d& centre);
+// The covariance of a perturbation about `centre` (pose_difference_about) re-expressed in this
+// header's convention (rotation about a's origin) for the transform `b_from_a`: to first order
+// δt = δ + ω × (t − centre).
+[[nodiscard]] Matrix6d covariance_about_origin(const Matrix6d& covariance_about_centre,
+                                               const Eigen::Isometry3d& b_from_a,
+                                               const Eigen::Vector3d& centre);
+
 // Checks a transform given as input: finite, rotation orthonormal (every entry of RᵀR − I
 // within `rotation_tolerance`) with det R = +1, covariance finite, symmetric and positive
 // semi-definite (to rounding). Throws InputError "<where>: ..." naming what is wrong.

@@ -10,7 +10,8 @@ PACKAGES=(
   libceres-dev           # non-linear least squares (calibration)
   libboost-dev           # Boost.Math t-distribution quantiles (header-only)
   libopencv-dev          # images, filters, cv::projectPoints reference
-  libcgal-dev            # AABB-tree ray casting of meshes
+  libcgal-dev            # AABB trees (mesh ray casting, closest points), exact flatness
+  libpcl-dev             # the PCL ICP baseline of bench/bench_align (bench only)
   nlohmann-json3-dev     # JSON
   libtbb-dev             # parallel frames
   libgtest-dev libgmock-dev

@@ -17,3 +17,7 @@ tracemet_add_test(evaluate step_coverage_test LABELS slow TIMEOUT 5400
 # CPU): label "slow", not in the default run.
 tracemet_add_test(evaluate flatness_test LABELS unit LIBS tracemet_evaluate)
 tracemet_add_test(evaluate flatness_mc_test LABELS slow TIMEOUT 1200 LIBS tracemet_evaluate)
+tracemet_add_test(evaluate mesh_distance_test LABELS unit LIBS tracemet_evaluate)
+# ICP: noise-free recovery from 30° / 20 mm and the covariance check over 40 noisy scans.
+tracemet_add_test(evaluate align_test LABELS unit LIBS tracemet_evaluate)
+tracemet_add_test(evaluate deviation_test LABELS unit LIBS tracemet_evaluate opencv_imgcodecs)
