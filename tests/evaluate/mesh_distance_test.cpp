@@ -72,15 +72,19 @@ TEST(MeshDistance, GridAgreesWithTheAabbTree) {
   EXPECT_GT(cad.summary().grid_entries, sphere.faces.size());
   constexpr double kAgreeMm = 1e-12;
   for (int i = 0; i < 4000; ++i) {
-    // Radii from 0 to 60 mm: near the surface (in the band), inside, far outside the grid.
+    // Radii from 0 to 60 mm: close to the surface (in the band, ~0.65 mm: half the mean edge),
+    // a few mm off (mostly beyond it), inside, far outside the grid.
     const Vector3d dir = Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
-    const double radius = i < 3000 ? 20.0 + 2.0 * rng.normal() : 60.0 * rng.uniform();
+    const double radius = i < 2500   ? 20.0 + 0.2 * rng.normal()
+                          : i < 3500 ? 20.0 + 2.0 * rng.normal()
+                                     : 60.0 * rng.uniform();
     const Vector3d p = Vector3d(3, -2, 5) + radius * dir;
     const SurfacePoint g = cad.closest(p), t = cad.closest_by_tree(p);
     ASSERT_NEAR(g.distance_mm, t.distance_mm, kAgreeMm) << "point " << i;
     ASSERT_NEAR(g.signed_distance_mm, t.signed_distance_mm, kAgreeMm) << "point " << i;
   }
-  EXPECT_GT(cad.grid_queries(), 2500u);  // most near-surface queries never reach the tree
+  EXPECT_GT(cad.grid_queries(), 2400u);  // the close queries never reach the tree
+  EXPECT_GT(cad.tree_queries(), 500u);   // and the others exercise the fallback
 }
 
 // Sign at faces, edges and corners of a box: + exactly where the point is outside the box
