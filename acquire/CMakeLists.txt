@@ -1,13 +1,13 @@
 # acquire: frame sources. sim/ is the virtual scanner (tracemet_sim).
 find_package(TBB CONFIG REQUIRED)
 
-# The CGAL AABB tree (slow to compile) lives alone in artefact_mesh.cpp, with the mesh readers,
-# so that CGAL's flags and compile time stay out of every other translation unit.
-add_library(tracemet_sim_mesh STATIC sim/artefact_mesh.cpp sim/mesh_io.cpp)
+# The CGAL AABB tree (slow to compile) lives alone in artefact_mesh.cpp, so that CGAL's flags
+# and compile time stay out of every other translation unit. Mesh files are read by lib/io.
+add_library(tracemet_sim_mesh STATIC sim/artefact_mesh.cpp)
 target_include_directories(tracemet_sim_mesh PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tracemet_sim_mesh
   PUBLIC tracemet_geometry tracemet_core Eigen3::Eigen
-  PRIVATE CGAL::CGAL)
+  PRIVATE tracemet_io CGAL::CGAL)
 
 add_library(tracemet_sim
   sim/artefact.cpp

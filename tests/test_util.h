@@ -6,8 +6,10 @@
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <string>
 
+#include "core/error.h"
 #include "core/random.h"
 
 namespace tracemet::test {
@@ -42,6 +44,17 @@ inline std::filesystem::path shared_data_dir() {
   std::filesystem::path p = std::filesystem::path(TRACEMET_SOURCE_DIR) / ".." / "shared" / "data";
   std::error_code ec;
   return std::filesystem::is_directory(p, ec) ? p : std::filesystem::path();
+}
+
+// The message of the InputError that `f` throws; a test failure (and "") when it throws none.
+inline std::string input_error_message(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "expected an InputError";
+  return "";
 }
 
 }  // namespace tracemet::test

@@ -14,5 +14,6 @@ int run_steps(const std::vector<std::string>& args);
 int run_calibrate(const std::vector<std::string>& args);
 int run_budget(const std::vector<std::string>& args);
 int run_evaluate(const std::vector<std::string>& args);
+int run_align(const std::vector<std::string>& args);
 
 }  // namespace tracemet::cli

@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "core/sha256.h"
+#include "io/mesh_io.h"
 
 namespace tracemet::sim {
 namespace {

@@ -5,7 +5,7 @@
 #include <memory>
 
 #include "acquire/sim/artefact.h"
-#include "acquire/sim/mesh_io.h"
+#include "geometry/triangle_mesh.h"
 
 namespace tracemet::sim {
 

@@ -3,7 +3,8 @@ add_library(tracemet_core
   json_reader.cpp
   sha256.cpp
   file_util.cpp
-  random.cpp)
+  random.cpp
+  length_unit.cpp)
 target_include_directories(tracemet_core PUBLIC ${PROJECT_SOURCE_DIR}/lib)
 target_link_libraries(tracemet_core PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_compile_definitions(tracemet_core PUBLIC TRACEMET_VERSION="${TRACEMET_VERSION}")

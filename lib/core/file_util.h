@@ -9,6 +9,10 @@
 
 namespace tracemet {
 
+// The extension of `path` in lower case, with its dot (".stl"), "" when it has none. For
+// readers that choose a format by extension.
+[[nodiscard]] std::string lowercase_extension(const std::string& path);
+
 // Whole file as bytes. IoError naming the path if it cannot be opened or read.
 [[nodiscard]] std::string read_file(const std::string& path);
 

@@ -14,8 +14,8 @@
 namespace tracemet {
 
 struct TriangleMesh {
-  std::vector<Eigen::Vector3d> vertices;   // mm
-  std::vector<std::array<int, 3>> faces;   // indices into vertices, CCW seen from outside
+  std::vector<Eigen::Vector3d> vertices;  // mm
+  std::vector<std::array<int, 3>> faces;  // indices into vertices, CCW seen from outside
 };
 
 // Axis-aligned bounding box of `points` (empty box when there are none).

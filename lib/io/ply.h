@@ -3,9 +3,13 @@
 //   float cxx, cxy, cxz, cyy, cyz, czz (mm², the per-point random covariance, if present)
 //   float cxx_total, ..., czz_total     (mm², the total covariance, if present)
 // and comment lines naming the producer. Clouds without the covariance terms (older files)
-// read as before; the terms are read when all six of a group are present. The reader accepts ASCII and binary little-endian
-// files with vertex x, y, z of any PLY scalar type and skips other elements
-// and properties it does not know (e.g. range_grid of the Stanford scans), tolerating CRLF.
+// read as before; the terms are read when all six of a group are present.
+//
+// The reader (the PLY container of io/ply_format.h, shared with the mesh reader) accepts
+// ASCII (CRLF tolerated), binary little- and big-endian files with vertex x, y, z of any PLY
+// scalar type, and skips elements and properties it does not use (faces, the range_grid of the
+// Stanford scans, colours). Coordinates are taken as mm; io/cloud_io.h's read_cloud converts
+// other declared units.
 #pragma once
 
 #include <string>
@@ -21,7 +25,12 @@ namespace tracemet {
 // Atomic write of encode_ply.
 void write_ply(const std::string& path, const PointCloud& cloud,
                const std::vector<std::string>& comments = {});
-// InputError "<path>: header line N: ..." for malformed files.
+// The cloud in PLY `bytes`; `name` (usually the path) names the file in messages. InputError
+// "<name>: header line N: ...", "<name>: line N: vertex I: ..." (ASCII) or "<name>: byte offset
+// B: vertex I: ..." (binary) for malformed or truncated files, non-finite coordinates, invalid
+// covariance terms; "<name>: PLY has no vertex element".
+[[nodiscard]] PointCloud parse_ply_cloud(const std::string& bytes, const std::string& name);
+// parse_ply_cloud of the file; IoError if it cannot be read.
 [[nodiscard]] PointCloud read_ply(const std::string& path);
 
 }  // namespace tracemet

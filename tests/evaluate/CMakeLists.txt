@@ -21,3 +21,8 @@ tracemet_add_test(evaluate mesh_distance_test LABELS unit LIBS tracemet_evaluate
 # ICP: noise-free recovery from 30° / 20 mm and the covariance check over 40 noisy scans.
 tracemet_add_test(evaluate align_test LABELS unit LIBS tracemet_evaluate)
 tracemet_add_test(evaluate deviation_test LABELS unit LIBS tracemet_evaluate opencv_imgcodecs)
+# Real data (Stanford bunny range scans against the zippered mesh); skips when absent.
+tracemet_add_test(evaluate align_realdata_test LABELS realdata LIBS tracemet_evaluate tracemet_io)
+# `tracemet align` end to end and its bad inputs.
+tracemet_add_test(evaluate align_cli_test LABELS integration LIBS tracemet_evaluate tracemet_io)
+add_dependencies(test_evaluate_align_cli_test tracemet)

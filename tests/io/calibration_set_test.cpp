@@ -1,6 +1,8 @@
 // io/calibration_set.h: a manifest set is read with every image checked against its SHA-256, a
 // plain directory becomes target views, and each malformed manifest is an InputError naming
 // the file and field.
+#include "io/calibration_set.h"
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -11,7 +13,6 @@
 #include "core/file_util.h"
 #include "core/json_reader.h"
 #include "core/sha256.h"
-#include "io/calibration_set.h"
 #include "test_util.h"
 
 namespace tracemet {
@@ -42,14 +43,13 @@ Json small_manifest(const fs::path& dir) {
   Json images = Json::array();
   images.push_back(image_entry(dir, "images/view_00.png", {{"kind", "target"}, {"view", 0}}));
   images.push_back(image_entry(dir, "images/view_01.png", {{"kind", "target"}, {"view", 1}}));
+  images.push_back(image_entry(dir, "images/view_01_laser.png", {{"kind", "laser"}, {"view", 1}}));
   images.push_back(
-      image_entry(dir, "images/view_01_laser.png", {{"kind", "laser"}, {"view", 1}}));
-  images.push_back(image_entry(dir, "images/motion_00_0.png",
-                               {{"kind", "motion"}, {"series", 0}, {"index", 0},
-                                {"stage_reading_mm", 0.0}}));
-  images.push_back(image_entry(dir, "images/motion_00_1.png",
-                               {{"kind", "motion"}, {"series", 0}, {"index", 1},
-                                {"stage_reading_mm", 1.5}}));
+      image_entry(dir, "images/motion_00_0.png",
+                  {{"kind", "motion"}, {"series", 0}, {"index", 0}, {"stage_reading_mm", 0.0}}));
+  images.push_back(
+      image_entry(dir, "images/motion_00_1.png",
+                  {{"kind", "motion"}, {"series", 0}, {"index", 1}, {"stage_reading_mm", 1.5}}));
   return Json{{"schema", "tracemet.calibration_set/1"},
               {"created_by", "test"},
               {"sensor_name", "test sensor"},

@@ -51,7 +51,8 @@ TEST(StageCsv, BadInputNamesFileAndLine) {
               HasSubstr("stage.csv:4: position_mm 0.01 breaks the monotonic"));
   EXPECT_THAT(expect_input_error("frame,position_mm,time_s\n0,0,0\n1,0,0\n2,0.01,0\n"),
               HasSubstr("stage.csv:3"));
-  EXPECT_THAT(expect_input_error("frame,pos,time\n"), HasSubstr("stage.csv:1: expected the header"));
+  EXPECT_THAT(expect_input_error("frame,pos,time\n"),
+              HasSubstr("stage.csv:1: expected the header"));
   EXPECT_THAT(expect_input_error("frame,position_mm,time_s\n0,0,0\n2,0.01,0\n"),
               HasSubstr("stage.csv:3: frame 2 out of order"));
   EXPECT_THAT(expect_input_error("frame,position_mm,time_s\n0,0\n"),
@@ -64,8 +65,10 @@ TEST(Png, EightAndSixteenBitRoundTrip) {
     cv::Mat img(7, 11, CV_MAKETYPE(depth, 1));
     for (int r = 0; r < img.rows; ++r)
       for (int c = 0; c < img.cols; ++c) {
-        if (depth == CV_8U) img.at<uchar>(r, c) = static_cast<uchar>(r * 31 + c);
-        else img.at<ushort>(r, c) = static_cast<ushort>(r * 5000 + c);
+        if (depth == CV_8U)
+          img.at<uchar>(r, c) = static_cast<uchar>(r * 31 + c);
+        else
+          img.at<ushort>(r, c) = static_cast<ushort>(r * 5000 + c);
       }
     const std::string path = (dir / ("img" + std::to_string(depth) + ".png")).string();
     write_file_atomic(path, encode_png(img));

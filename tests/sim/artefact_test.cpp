@@ -1,5 +1,5 @@
 // Ray/artefact intersection of every artefact type of the virtual scanner, the mesh path
-// (CGAL AABB tree) against the analytic solids, and the mesh readers.
+// (CGAL AABB tree) against the analytic solids, and mesh files (lib/io) through the artefact.
 #include "acquire/sim/artefact.h"
 
 #include <gmock/gmock.h>
@@ -13,10 +13,11 @@
 #include "acquire/sim/artefact_sphere.h"
 #include "acquire/sim/artefact_step_master.h"
 #include "acquire/sim/box_intersect.h"
-#include "acquire/sim/mesh_io.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/random.h"
+#include "geometry/mesh_shapes.h"
+#include "io/mesh_io.h"
 #include "test_util.h"
 
 namespace tracemet::sim {
@@ -216,7 +217,7 @@ TEST(MeshArtefact, NormalFacesTheRayForInvertedWinding) {
   EXPECT_NEAR((hit->normal - Eigen::Vector3d::UnitZ()).norm(), 0.0, kUnitTol);
 }
 
-TEST(MeshIo, StlAndPlyRoundTripsGiveTheSameHits) {
+TEST(MeshIo, EveryMeshFormatGivesTheSameHits) {
   const TriangleMesh box = make_box_mesh({-1, -1, -1}, {1, 0.5, 0.25});
   const Ray ray = make_ray({0.3, 2.0, 3.0}, {0.1, -0.2, 0.0});
   const auto reference = MeshArtefact(box).intersect(ray);
@@ -229,7 +230,9 @@ TEST(MeshIo, StlAndPlyRoundTripsGiveTheSameHits) {
   const Case cases[] = {{"box_bin.stl", encode_stl(box, true)},
                         {"box_ascii.stl", encode_stl(box, false)},
                         {"box_ascii.ply", encode_ply_mesh(box, false)},
-                        {"box_bin.ply", encode_ply_mesh(box, true)}};
+                        {"box_bin.ply", encode_ply_mesh(box, true)},
+                        {"box.obj", encode_obj(box)},
+                        {"box.off", encode_off(box)}};
   for (const Case& c : cases) {
     const std::string path = (dir / c.file).string();
     write_file_atomic(path, c.bytes);
@@ -252,23 +255,25 @@ TEST(MeshIo, StlAndPlyRoundTripsGiveTheSameHits) {
   EXPECT_EQ(scaled->truth_json()["source"]["sha256"].get<std::string>().size(), 64u);
 }
 
-TEST(MeshIo, MalformedFilesAreInputErrorsNamingTheFile) {
-  const TriangleMesh box = make_box_mesh({0, 0, 0}, {1, 1, 1});
-  std::string ply = encode_ply_mesh(box, true);
+TEST(MeshIo, UnreadableMeshFileFailsTheArtefactFactory) {
+  // The readers' own errors are tested in tests/io/mesh_io_test.cpp; here only that they reach
+  // the artefact factory unchanged.
+  const auto dir = test::scratch_dir();
+  std::string ply = encode_ply_mesh(make_box_mesh({0, 0, 0}, {1, 1, 1}), true);
   ply.resize(ply.size() - 7);  // truncated binary data
+  write_file_atomic((dir / "cut.ply").string(), ply);
+  ArtefactConfig cfg;
+  cfg.type = ArtefactType::kMesh;
+  cfg.mesh.path = (dir / "cut.ply").string();
   try {
-    (void)parse_ply_mesh(ply, "cut.ply");
+    (void)make_artefact(cfg);
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
     EXPECT_THAT(e.what(), HasSubstr("cut.ply"));
     EXPECT_THAT(e.what(), HasSubstr("truncated"));
   }
-  std::string bad_index = encode_ply_mesh(box, false);
-  bad_index.replace(bad_index.rfind("3 "), 3, "3 99");
-  EXPECT_THROW((void)parse_ply_mesh(bad_index, "idx.ply"), InputError);
-  EXPECT_THROW((void)parse_stl("hello world", "x.stl"), InputError);
-  EXPECT_THROW((void)read_mesh("/nonexistent/x.stl"), IoError);
-  EXPECT_THROW((void)read_mesh("model.obj"), InputError);
+  cfg.mesh.path = (dir / "missing.stl").string();
+  EXPECT_THROW((void)make_artefact(cfg), IoError);
 }
 
 TEST(ArtefactConfig, InvalidParametersNameTheField) {

@@ -10,6 +10,7 @@
 #include "acquire/sim/artefact_step_master.h"
 #include "acquire/sim/renderer.h"
 #include "acquire/sim/sim_config.h"
+#include "geometry/mesh_shapes.h"
 #include "test_util.h"
 
 namespace tracemet::sim {

@@ -1,0 +1,228 @@
+// tracemet align: a scan against its CAD model (evaluate/align.h, evaluate/deviation.h).
+//   align CLOUD --cad MESH[,MESH...] [--init POSE.json] --out RESULT.json
+//       [--deviation-map MAP.png] [--cloud-units U] [--cad-units U] [--tolerance-mm T]
+//       [--decision-rule R] [--loss L] [--trim F] [--max-distance-mm D] [--threads N]
+// Several CAD files are the named regions of one model (named by their file stems).
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <optional>
+
+#include "core/error.h"
+#include "core/file_util.h"
+#include "core/json_reader.h"
+#include "core/length_unit.h"
+#include "core/sha256.h"
+#include "evaluate/align.h"
+#include "evaluate/deviation.h"
+#include "evaluate/deviation_map.h"
+#include "geometry/mesh_topology.h"
+#include "io/cloud_io.h"
+#include "io/mesh_io.h"
+#include "tools/cli_args.h"
+#include "tools/commands.h"
+
+namespace tracemet::cli {
+
+namespace {
+
+Json file_json(const std::string& path) {
+  return {{"file", path}, {"sha256", sha256_file_hex(path)}};
+}
+
+std::vector<std::string> split_commas(const std::string& s) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = s.find(',', start);
+    out.push_back(s.substr(start, comma - start));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
+Json pose_json(const UncertainTransform& t) {
+  Json j = to_json(t);
+  j["convention"] = "cad_from_scan; covariance of [omega rad, delta_t mm] with R = Exp(omega) R0, "
+                    "t = t0 + delta_t (docs/frame_chain.md)";
+  return j;
+}
+
+}  // namespace
+
+int run_align(const std::vector<std::string>& args) {
+  const std::string cmd = "align";
+  const ParsedArgs a = parse_args(
+      cmd, args,
+      {"--cad", "--init", "--out", "--deviation-map", "--cloud-units", "--cad-units",
+       "--tolerance-mm", "--decision-rule", "--loss", "--trim", "--max-distance-mm", "--threads"});
+  if (a.positional.size() != 1)
+    throw UsageError(cmd + ": expected one CLOUD argument, got " +
+                     std::to_string(a.positional.size()));
+  const std::string cloud_path = a.positional[0];
+  const std::vector<std::string> cad_paths = split_commas(a.require(cmd, "--cad"));
+  const std::string out = a.require(cmd, "--out");
+  const std::optional<std::string> init_path = a.get("--init");
+  const std::optional<std::string> map_path = a.get("--deviation-map");
+  std::vector<std::string> inputs = cad_paths;
+  inputs.push_back(cloud_path);
+  if (init_path) inputs.push_back(*init_path);
+  check_output_path(cmd, out, inputs);
+  if (map_path) {
+    check_output_path(cmd, *map_path, inputs);
+    if (std::filesystem::absolute(*map_path) == std::filesystem::absolute(out))
+      throw UsageError(cmd + ": --deviation-map and --out are the same file");
+  }
+
+  CloudReadOptions cloud_options;
+  if (auto u = a.get("--cloud-units")) cloud_options.units.unit = parse_length_unit(*u, cmd + ": --cloud-units");
+  MeshReadOptions mesh_options;
+  if (auto u = a.get("--cad-units")) mesh_options.units.unit = parse_length_unit(*u, cmd + ": --cad-units");
+  IcpOptions icp;
+  if (auto l = a.get("--loss")) icp.loss = parse_icp_loss(*l, cmd + ": --loss");
+  if (auto t = a.get("--trim")) icp.trim_fraction = parse_number(cmd, "--trim", *t, 0.0, 0.49);
+  if (auto d = a.get("--max-distance-mm"))
+    icp.max_distance_mm = parse_number(cmd, "--max-distance-mm", *d, 1e-9, 1e9);
+  if (auto n = a.get("--threads"))
+    icp.threads = static_cast<int>(parse_unsigned(cmd, "--threads", *n));
+  DeviationOptions deviation;
+  if (auto t = a.get("--tolerance-mm"))
+    deviation.tolerance = ToleranceZone::symmetric(parse_number(cmd, "--tolerance-mm", *t, 1e-9, 1e6));
+  if (auto r = a.get("--decision-rule"))
+    deviation.decision_rule = parse_decision_rule(*r, cmd + ": --decision-rule");
+
+  // Inputs: the cloud, the CAD regions joined into one mesh.
+  CloudSummary cloud_summary;
+  const PointCloud cloud = read_cloud(cloud_path, cloud_options, &cloud_summary);
+  TriangleMesh cad_mesh;
+  CadRegions regions;
+  Json cad_files = Json::array();
+  // Warnings go to stderr as they arise (a later error must not hide a unit mistake that
+  // explains it) and into the result.
+  std::vector<std::string> warnings;
+  auto warn = [&warnings](const std::vector<std::string>& ws) {
+    for (const std::string& w : ws) {
+      std::fprintf(stderr, "warning: %s\n", w.c_str());
+      warnings.push_back(w);
+    }
+  };
+  warn(cloud_summary.warnings);
+  for (const std::string& path : cad_paths) {
+    MeshSummary summary;
+    const TriangleMesh part = read_mesh(path, mesh_options, &summary);
+    const int base = static_cast<int>(cad_mesh.vertices.size());
+    cad_mesh.vertices.insert(cad_mesh.vertices.end(), part.vertices.begin(), part.vertices.end());
+    for (const auto& f : part.faces) {
+      cad_mesh.faces.push_back({f[0] + base, f[1] + base, f[2] + base});
+      regions.face_region.push_back(static_cast<int>(regions.names.size()));
+    }
+    regions.names.push_back(std::filesystem::path(path).stem().string());
+    // Signed deviations need outward normals: refuse a mesh whose faces disagree with their
+    // neighbours (there is no one "outside"), warn about open or non-manifold ones (distances
+    // stay defined, the sign is that of the nearest face).
+    if (summary.topology.inconsistently_oriented_edges > 0)
+      throw InputError(path + ": " + std::to_string(summary.topology.inconsistently_oriented_edges) +
+                       " edges are shared by faces wound in opposite directions: the mesh has "
+                       "no consistent outside, so signed deviations are undefined (re-orient "
+                       "the faces in the CAD export)");
+    if (summary.topology.closed() && summary.topology.signed_volume_mm3 < 0.0)
+      throw InputError(path + ": the closed mesh is wound inward (negative volume " +
+                       std::to_string(summary.topology.signed_volume_mm3) +
+                       " mm^3): its normals point into the material, so every deviation sign "
+                       "would be reversed (flip the faces in the CAD export)");
+    warn(summary.warnings);
+    cad_files.push_back({{"file", path},
+                         {"sha256", sha256_file_hex(path)},
+                         {"region", regions.names.back()},
+                         {"summary", to_json(summary)}});
+  }
+  if (auto w = scale_mismatch_warning(largest_extent(cloud.xyz), largest_extent(cad_mesh.vertices)))
+    warn({*w});
+  const MeshDistance cad(cad_mesh);
+
+  // Start: the given pose, or the principal axes with their flips.
+  Json coarse_json = nullptr;
+  Eigen::Isometry3d start = Eigen::Isometry3d::Identity();
+  if (init_path) {
+    start = uncertain_transform_from_json(read_json_file(*init_path), *init_path, false).value;
+  } else {
+    const CoarseAlignment coarse = coarse_align_principal_axes(cloud.xyz, cad, icp);
+    start = coarse.cad_from_scan;
+    coarse_json = {{"method", "principal axes, 4 flips"},
+                   {"chosen_flip", coarse.chosen},
+                   {"candidate_p90_distance_mm", coarse.candidate_score_mm},
+                   {"warnings", coarse.warnings}};
+    warn(coarse.warnings);
+  }
+  const IcpResult icp_result = align_icp(cloud.xyz, cad, start, icp);
+  warn(icp_result.summary.warnings);
+
+  // Deviations in the CAD frame, with the points' covariances rotated along.
+  std::vector<Eigen::Vector3d> in_cad;
+  in_cad.reserve(cloud.size());
+  for (const auto& p : cloud.xyz) in_cad.push_back(icp_result.cad_from_scan * p);
+  std::vector<Eigen::Matrix3d> cov_in_cad;
+  const Eigen::Matrix3d R = icp_result.cad_from_scan.linear();
+  for (const auto& c : cloud.covariance_mm2) {
+    const Eigen::Matrix3d m = unpack_covariance(c);
+    cov_in_cad.push_back(R * m * R.transpose());
+  }
+  if (!icp_result.summary.covariance.allFinite())
+    throw NumericalError(cmd + ": the alignment leaves the pose undetermined in " +
+                         std::to_string(icp_result.summary.weak_directions.size()) +
+                         " direction(s) (the scanned surface slides along the CAD): deviations "
+                         "would depend on an arbitrary pose; scan more of the part");
+  const DeviationResult dev =
+      analyse_deviations(in_cad, cov_in_cad, cad, icp_result.summary.covariance,
+                         icp_result.summary.covariance_centre_mm,
+                         regions.names.size() > 1 ? &regions : nullptr, deviation);
+  warn(dev.warnings);
+
+  // Everything is computed before anything is written (no partial output).
+  std::string map_png;
+  if (map_path) {
+    DeviationMapOptions mo;
+    if (deviation.tolerance) mo.range_mm = deviation.tolerance->upper;
+    mo.title = std::filesystem::path(cloud_path).filename().string() + " against " +
+               std::filesystem::path(cad_paths.front()).filename().string();
+    map_png = render_deviation_map_png(in_cad, dev.deviation_mm, mo);
+  }
+  const Json result = {
+      {"schema", "tracemet.alignment/1"},
+      {"software", std::string("tracemet ") + TRACEMET_VERSION},
+      {"cloud", {{"file", cloud_path}, {"sha256", sha256_file_hex(cloud_path)},
+                 {"summary", to_json(cloud_summary)}}},
+      {"cad", cad_files},
+      {"init", init_path ? file_json(*init_path) : Json(nullptr)},
+      {"coarse_alignment", coarse_json},
+      {"icp", {{"options", to_json(icp)}, {"summary", to_json(icp_result.summary)}}},
+      {"cad_from_scan", pose_json(to_uncertain_transform(icp_result))},
+      {"deviation", to_json(dev)},
+      {"deviation_map", map_path ? Json(*map_path) : Json(nullptr)},
+      {"warnings", warnings}};
+  write_file_atomic(out, dump_json(result));
+  if (map_path) write_file_atomic(*map_path, map_png);
+
+  const IcpSummary& s = icp_result.summary;
+  std::printf("icp: %s after %d iterations, %zu of %zu points used, RMS %.4f mm, sigma %.4f mm\n",
+              s.termination.c_str(), s.iterations, s.points_used, s.points, s.rms_mm,
+              s.robust_sigma_mm);
+  const DeviationStatistics& o = dev.overall;
+  std::printf("deviation (mm, + outside): mean %+.4f  std %.4f  min %+.4f  max %+.4f  "
+              "p5 %+.4f  p50 %+.4f  p95 %+.4f\n",
+              o.mean_mm, o.std_mm, o.min_mm, o.max_mm, o.p5_mm, o.p50_mm, o.p95_mm);
+  for (const RegionDeviation& r : dev.regions)
+    std::printf("  region %-16s points %8zu  mean %+.4f  min %+.4f  max %+.4f\n", r.name.c_str(),
+                r.statistics.points, r.statistics.mean_mm, r.statistics.min_mm,
+                r.statistics.max_mm);
+  if (o.verdict) {
+    std::printf("verdict: %s (±%.4f mm, %s; %.1f %% of the points within)\n",
+                to_string(*o.verdict).c_str(), deviation.tolerance->upper,
+                to_string(deviation.decision_rule).c_str(), 100.0 * o.fraction_within_tolerance);
+    if (*o.verdict != Verdict::kPass) return static_cast<int>(ExitCode::kFailure);
+  }
+  return 0;
+}
+
+}  // namespace tracemet::cli
