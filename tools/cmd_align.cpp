@@ -118,25 +118,31 @@ int run_align(const std::vector<std::string>& args) {
       regions.face_region.push_back(static_cast<int>(regions.names.size()));
     }
     regions.names.push_back(std::filesystem::path(path).stem().string());
-    // Signed deviations need outward normals: refuse a mesh whose faces disagree with their
-    // neighbours (there is no one "outside"), warn about open or non-manifold ones (distances
-    // stay defined, the sign is that of the nearest face).
-    if (summary.topology.inconsistently_oriented_edges > 0)
-      throw InputError(path + ": " + std::to_string(summary.topology.inconsistently_oriented_edges) +
-                       " edges are shared by faces wound in opposite directions: the mesh has "
-                       "no consistent outside, so signed deviations are undefined (re-orient "
-                       "the faces in the CAD export)");
-    if (summary.topology.closed() && summary.topology.signed_volume_mm3 < 0.0)
-      throw InputError(path + ": the closed mesh is wound inward (negative volume " +
-                       std::to_string(summary.topology.signed_volume_mm3) +
-                       " mm^3): its normals point into the material, so every deviation sign "
-                       "would be reversed (flip the faces in the CAD export)");
     warn(summary.warnings);
     cad_files.push_back({{"file", path},
                          {"sha256", sha256_file_hex(path)},
                          {"region", regions.names.back()},
                          {"summary", to_json(summary)}});
   }
+  // The whole model, welded: CAD exports split vertices at hard edges and region files meet at
+  // seams, and both orientation checks and the pseudo-normals of the signs need shared edges.
+  const std::size_t welded = merge_identical_vertices(cad_mesh);
+  const MeshTopology topology = analyse_mesh_topology(cad_mesh);
+  // Signed deviations need outward normals: refuse a model whose faces disagree with their
+  // neighbours (there is no one "outside") or that is wound inward; open or non-manifold
+  // models were warned about by the reader (distances stay defined, the sign is that of the
+  // nearest face).
+  const std::string model = cad_paths.size() == 1 ? cad_paths.front() : "the CAD model";
+  if (topology.inconsistently_oriented_edges > 0)
+    throw InputError(model + ": " + std::to_string(topology.inconsistently_oriented_edges) +
+                     " edges are shared by faces wound in opposite directions: the mesh has "
+                     "no consistent outside, so signed deviations are undefined (re-orient "
+                     "the faces in the CAD export)");
+  if (topology.closed() && topology.signed_volume_mm3 < 0.0)
+    throw InputError(model + ": the closed mesh is wound inward (negative volume " +
+                     std::to_string(topology.signed_volume_mm3) +
+                     " mm^3): its normals point into the material, so every deviation sign "
+                     "would be reversed (flip the faces in the CAD export)");
   if (auto w = scale_mismatch_warning(largest_extent(cloud.xyz), largest_extent(cad_mesh.vertices)))
     warn({*w});
   const MeshDistance cad(cad_mesh);
@@ -164,7 +170,12 @@ int run_align(const std::vector<std::string>& args) {
   for (const auto& p : cloud.xyz) in_cad.push_back(icp_result.cad_from_scan * p);
   std::vector<Eigen::Matrix3d> cov_in_cad;
   const Eigen::Matrix3d R = icp_result.cad_from_scan.linear();
-  for (const auto& c : cloud.covariance_mm2) {
+  // The total covariance (with the calibration terms) when the cloud has it: the guard band
+  // of the verdict must not leave out the calibration (docs/formats.md).
+  const bool total = !cloud.total_covariance_mm2.empty();
+  const std::string point_covariance =
+      total ? "total" : (cloud.covariance_mm2.empty() ? "none" : "random");
+  for (const auto& c : total ? cloud.total_covariance_mm2 : cloud.covariance_mm2) {
     const Eigen::Matrix3d m = unpack_covariance(c);
     cov_in_cad.push_back(R * m * R.transpose());
   }
@@ -178,6 +189,17 @@ int run_align(const std::vector<std::string>& args) {
                          icp_result.summary.covariance_centre_mm,
                          regions.names.size() > 1 ? &regions : nullptr, deviation);
   warn(dev.warnings);
+
+  // The verdict of the whole inspection: that of the deviations, but never a pass from an
+  // alignment that did not converge (the deviations then depend on where ICP stopped).
+  std::optional<Verdict> verdict = dev.overall.verdict;
+  std::string verdict_reason = verdict ? "deviation extremes against the tolerance" : "";
+  if (verdict && !icp_result.summary.converged && *verdict == Verdict::kPass) {
+    verdict = Verdict::kInconclusive;
+    verdict_reason = "the alignment did not converge";
+  }
+  const Json verdict_json = verdict ? Json{{"value", to_string(*verdict)}, {"reason", verdict_reason}}
+                                    : Json(nullptr);
 
   // Everything is computed before anything is written (no partial output).
   std::string map_png;
@@ -199,10 +221,20 @@ int run_align(const std::vector<std::string>& args) {
       {"icp", {{"options", to_json(icp)}, {"summary", to_json(icp_result.summary)}}},
       {"cad_from_scan", pose_json(to_uncertain_transform(icp_result))},
       {"deviation", to_json(dev)},
+      {"point_covariance", point_covariance},
+      {"cad_welded_vertices", welded},
+      {"verdict", verdict_json},
       {"deviation_map", map_path ? Json(*map_path) : Json(nullptr)},
       {"warnings", warnings}};
-  write_file_atomic(out, dump_json(result));
+  // The map first: if the result cannot be written after it, the map is removed again, so a
+  // failed run leaves neither.
   if (map_path) write_file_atomic(*map_path, map_png);
+  try {
+    write_file_atomic(out, dump_json(result));
+  } catch (...) {
+    if (map_path) std::filesystem::remove(*map_path);
+    throw;
+  }
 
   const IcpSummary& s = icp_result.summary;
   std::printf("icp: %s after %d iterations, %zu of %zu points used, RMS %.4f mm, sigma %.4f mm\n",
@@ -216,11 +248,11 @@ int run_align(const std::vector<std::string>& args) {
     std::printf("  region %-16s points %8zu  mean %+.4f  min %+.4f  max %+.4f\n", r.name.c_str(),
                 r.statistics.points, r.statistics.mean_mm, r.statistics.min_mm,
                 r.statistics.max_mm);
-  if (o.verdict) {
-    std::printf("verdict: %s (±%.4f mm, %s; %.1f %% of the points within)\n",
-                to_string(*o.verdict).c_str(), deviation.tolerance->upper,
+  if (verdict) {
+    std::printf("verdict: %s (%s; ±%.4f mm, %s; %.1f %% of the points within)\n",
+                to_string(*verdict).c_str(), verdict_reason.c_str(), deviation.tolerance->upper,
                 to_string(deviation.decision_rule).c_str(), 100.0 * o.fraction_within_tolerance);
-    if (*o.verdict != Verdict::kPass) return static_cast<int>(ExitCode::kFailure);
+    if (*verdict != Verdict::kPass) return static_cast<int>(ExitCode::kFailure);
   }
   return 0;
 }

@@ -73,6 +73,8 @@ TEST(AlignCli, WritesResultAndMapWithTheBumpPositive) {
   EXPECT_NEAR(o.at("max_mm").get<double>(), 0.020, 0.008);  // the bump, + outside
   EXPECT_NEAR(o.at("p50_mm").get<double>(), 0.0, 0.001);
   EXPECT_EQ(o.at("verdict"), "pass");
+  EXPECT_EQ(j.at("verdict").at("value"), "pass");
+  EXPECT_EQ(j.at("point_covariance"), "none");  // write_ply of a cloud without covariances
   EXPECT_TRUE(j.at("icp").at("summary").at("converged").get<bool>());
   EXPECT_TRUE(fs::exists(map));
   EXPECT_GT(fs::file_size(map), 1000u);
