@@ -217,7 +217,6 @@ IcpResult align_icp(const std::vector<Vector3d>& scan_points, const MeshDistance
   Correspondences c;
   Matrix6d A;
   Vector6d b;
-  bool warned_weak = false;
   for (int it = 0; it < options.max_iterations; ++it) {
     problem.evaluate(T, &c);
     normal_equations(c, &A, &b);
@@ -230,8 +229,6 @@ IcpResult align_icp(const std::vector<Vector3d>& scan_points, const MeshDistance
       const double lambda = eig.eigenvalues()[k];
       if (lambda > kWeakEigenRatio * top)
         x -= eig.eigenvectors().col(k) * (eig.eigenvectors().col(k).dot(b) / lambda);
-      else
-        warned_weak = true;
     }
     const Vector3d centre = T * problem.centroid();
     T = apply_step(x, centre, T);
@@ -297,9 +294,11 @@ IcpResult align_icp(const std::vector<Vector3d>& scan_points, const MeshDistance
     for (int k = 0; k < 6; ++k)
       if (std::abs(d[k]) > 1e-3) s.covariance(k, k) = std::numeric_limits<double>::infinity();
   }
-  if (warned_weak || !s.weak_directions.empty())
+  // From the final normal matrix only: an early iteration may be weak where the converged one
+  // is not.
+  if (!s.weak_directions.empty())
     s.warnings.push_back("the pose is not determined in " +
-                         std::to_string(std::max<std::size_t>(s.weak_directions.size(), 1)) +
+                         std::to_string(s.weak_directions.size()) +
                          " direction(s) (the CAD surface slides along itself there, e.g. a "
                          "plane or a cylinder): those components are least-norm, their variance "
                          "is reported as infinite");

@@ -91,6 +91,9 @@ int run_align(const std::vector<std::string>& args) {
     deviation.tolerance = ToleranceZone::symmetric(parse_number(cmd, "--tolerance-mm", *t, 1e-9, 1e6));
   if (auto r = a.get("--decision-rule"))
     deviation.decision_rule = parse_decision_rule(*r, cmd + ": --decision-rule");
+  // Points the ICP does not match are not part of the deviations either (they are counted as
+  // unmatched), so that a stray point cannot set the extremes and the verdict.
+  deviation.max_distance_mm = icp.max_distance_mm;
 
   // Inputs: the cloud, the CAD regions joined into one mesh.
   CloudSummary cloud_summary;
