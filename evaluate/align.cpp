@@ -17,21 +17,6 @@ using Eigen::Isometry3d;
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
 
-std::string to_string(IcpLoss loss) {
-  switch (loss) {
-    case IcpLoss::kNone: return "none";
-    case IcpLoss::kHuber: return "huber";
-    case IcpLoss::kTukey: return "tukey";
-  }
-  return "?";
-}
-
-IcpLoss parse_icp_loss(const std::string& name, const std::string& where) {
-  for (IcpLoss l : {IcpLoss::kNone, IcpLoss::kHuber, IcpLoss::kTukey})
-    if (name == to_string(l)) return l;
-  throw InputError(where + ": unknown loss '" + name + "' (known: none, huber, tukey)");
-}
-
 void IcpOptions::validate() const {
   const std::string c = "icp options";
   require(max_iterations >= 1, c, "max_iterations must be >= 1");
@@ -59,19 +44,19 @@ namespace {
 
 double loss_k_of(const IcpOptions& o) {
   if (o.loss_k > 0.0) return o.loss_k;
-  return o.loss == IcpLoss::kHuber ? 1.345 : 4.685;
+  return o.loss == RobustLoss::kHuber ? 1.345 : 4.685;
 }
 
 // IRLS weight w(u) = ψ(u)/u and ψ'(u) of the loss, u = r / (k σ).
 struct Weight {
   double w, dpsi;
 };
-Weight weight_of(IcpLoss loss, double u) {
+Weight weight_of(RobustLoss loss, double u) {
   const double a = std::abs(u);
   switch (loss) {
-    case IcpLoss::kNone: return {1.0, 1.0};
-    case IcpLoss::kHuber: return a <= 1.0 ? Weight{1.0, 1.0} : Weight{1.0 / a, 0.0};
-    case IcpLoss::kTukey: {
+    case RobustLoss::kNone: return {1.0, 1.0};
+    case RobustLoss::kHuber: return a <= 1.0 ? Weight{1.0, 1.0} : Weight{1.0 / a, 0.0};
+    case RobustLoss::kTukey: {
       if (a >= 1.0) return {0.0, 0.0};
       const double s = 1.0 - a * a;
       return {s * s, s * (1.0 - 5.0 * a * a)};

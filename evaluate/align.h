@@ -38,16 +38,12 @@
 
 #include "core/json_reader.h"
 #include "evaluate/mesh_distance.h"
+#include "evaluate/parallel_planes.h"
 #include "evaluate/uncertain_transform.h"
 
 namespace tracemet {
 
 inline constexpr std::size_t kMinIcpPoints = 12;
-
-enum class IcpLoss { kNone, kHuber, kTukey };
-[[nodiscard]] std::string to_string(IcpLoss loss);  // "none", "huber", "tukey"
-// InputError "<where>: unknown loss ..." for other names.
-[[nodiscard]] IcpLoss parse_icp_loss(const std::string& name, const std::string& where);
 
 struct IcpOptions {
   int max_iterations = 60;
@@ -55,7 +51,7 @@ struct IcpOptions {
   // centroid) by less than translation_tolerance_mm.
   double translation_tolerance_mm = 1e-8;
   double rotation_tolerance_rad = 1e-10;
-  IcpLoss loss = IcpLoss::kTukey;
+  RobustLoss loss = RobustLoss::kTukey;  // the losses of evaluate/parallel_planes.h
   // k of the loss in units of the robust σ: Tukey 4.685, Huber 1.345 (95 % efficiency at the
   // normal distribution). <= 0: that default for the loss.
   double loss_k = 0.0;

@@ -80,7 +80,7 @@ int run_align(const std::vector<std::string>& args) {
   MeshReadOptions mesh_options;
   if (auto u = a.get("--cad-units")) mesh_options.units.unit = parse_length_unit(*u, cmd + ": --cad-units");
   IcpOptions icp;
-  if (auto l = a.get("--loss")) icp.loss = parse_icp_loss(*l, cmd + ": --loss");
+  if (auto l = a.get("--loss")) icp.loss = parse_robust_loss(*l, cmd + ": --loss");
   if (auto t = a.get("--trim")) icp.trim_fraction = parse_number(cmd, "--trim", *t, 0.0, 0.49);
   if (auto d = a.get("--max-distance-mm"))
     icp.max_distance_mm = parse_number(cmd, "--max-distance-mm", *d, 1e-9, 1e9);
