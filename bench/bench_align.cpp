@@ -12,6 +12,7 @@
 #include "core/random.h"
 #include "evaluate/align.h"
 #include "geometry/mesh_shapes.h"
+#include "geometry/spatial_order.h"
 #include "pcl_icp.h"
 
 namespace tracemet::bench {
@@ -127,9 +128,12 @@ void BM_IcpAgainstPcl(benchmark::State& state) {
   Eigen::Map<Eigen::Matrix4d>(init.data()) = p.start.matrix();
 
   double ours_setup = 0, ours_align = 0, pcl_setup = 0, pcl_align = 0;
+  double ours_setup_first = -1.0;  // the first construction: fresh pages from the system
   int ours_iterations = 0, pcl_iterations = 0;
   PoseError ours_error{}, pcl_error{};
-  double grid_fraction = 0.0;
+  double grid_fraction = 0.0, ring_fraction = 0.0, passes = 0.0;
+  bool tree_built = false;
+  int full_iterations = 0;
   for (auto _ : state) {
     const double t0 = thread_seconds();
     const MeshDistance cad(p.mesh);
@@ -137,11 +141,21 @@ void BM_IcpAgainstPcl(benchmark::State& state) {
     const IcpResult r = align_icp(p.scan, cad, p.start, o);
     const double t2 = thread_seconds();
     ours_setup = t1 - t0;
+    if (ours_setup_first < 0.0) ours_setup_first = ours_setup;
     ours_align = t2 - t1;
     ours_iterations = r.summary.iterations;
     ours_error = pose_error(r.cad_from_scan, p.truth, centroid_in_cad);
-    grid_fraction = static_cast<double>(cad.grid_queries()) /
-                    static_cast<double>(cad.grid_queries() + cad.tree_queries());
+    const double queries = static_cast<double>(cad.grid_queries() + cad.ring_queries() +
+                                               cad.tree_queries());
+    grid_fraction = static_cast<double>(cad.grid_queries()) / queries;
+    ring_fraction = static_cast<double>(cad.ring_queries()) / queries;
+    tree_built = cad.tree_built();
+    full_iterations = r.summary.full_iterations;
+    // Work in passes over all points: the coarse levels' subsamples count by their size.
+    passes = 0.0;
+    for (const IcpIteration& h : r.summary.history)
+      passes += static_cast<double>(h.points) / static_cast<double>(r.summary.points);
+    if (!r.summary.converged) passes += 1.0;  // the final pass at the returned pose
     const PclIcpRun pcl = run_pcl_icp(target, source, init, ps);
     Isometry3d pcl_pose;
     pcl_pose.matrix() = Eigen::Map<const Eigen::Matrix4d>(pcl.cad_from_scan.data());
@@ -151,12 +165,15 @@ void BM_IcpAgainstPcl(benchmark::State& state) {
     pcl_error = pose_error(pcl_pose, p.truth, centroid_in_cad);
     benchmark::DoNotOptimize(r);
   }
-  // +1: our final pass at the converged pose (residuals and covariance) is one more
-  // correspondence search.
+  // Ours per iteration: the align time over the full-data-equivalent passes (coarse levels
+  // count by their subsample's share of the points; the covariance reuses the last pass).
   state.counters["ours_s"] = ours_setup + ours_align;
   state.counters["ours_setup_s"] = ours_setup;
-  state.counters["ours_iter_ms"] = 1e3 * ours_align / (ours_iterations + 1);
+  state.counters["ours_setup_first_s"] = ours_setup_first;
+  state.counters["ours_iter_ms"] = 1e3 * ours_align / passes;
+  state.counters["ours_passes"] = passes;
   state.counters["ours_iters"] = ours_iterations;
+  state.counters["ours_full_iters"] = full_iterations;
   state.counters["ours_rot_urad"] = 1e6 * ours_error.rotation_rad;
   state.counters["ours_trans_um"] = 1e3 * ours_error.translation_mm;
   state.counters["pcl_s"] = pcl_setup + pcl_align;
@@ -167,16 +184,19 @@ void BM_IcpAgainstPcl(benchmark::State& state) {
   state.counters["pcl_trans_um"] = 1e3 * pcl_error.translation_mm;
   state.counters["speedup"] = (pcl_setup + pcl_align) / (ours_setup + ours_align);
   state.counters["grid_hits"] = grid_fraction;
+  state.counters["ring_hits"] = ring_fraction;
+  state.counters["tree_built"] = tree_built ? 1.0 : 0.0;
 }
 // Closest-point queries of the scan points at the true pose (the state of the last ICP
-// iterations): the grid with cell and band as multiples of the mean edge length (args, in
+// iterations), in Morton order as align_icp sends them: the grid with cell and band as multiples of the mean edge length (args, in
 // tenths), and the AABB tree alone (args 0, 0). Counters: µs per query, setup seconds,
 // candidates per cell.
 void BM_ClosestPoint(benchmark::State& state) {
   pin_to_current_cpu();
   const Problem& p = problem();
+  // In Morton order, as align_icp queries them.
   std::vector<Vector3d> q;
-  for (const Vector3d& s : p.scan) q.push_back(p.truth * s);
+  for (std::size_t k : morton_order(p.scan)) q.push_back(p.truth * p.scan[k]);
   MeshDistanceOptions o;
   const bool tree_only = state.range(0) == 0;
   double mean_edge = 0.0;
@@ -204,13 +224,17 @@ void BM_ClosestPoint(benchmark::State& state) {
   const double cells = static_cast<double>(cad.summary().grid_cells.prod());
   state.counters["entries_per_cell"] =
       tree_only ? 0.0 : static_cast<double>(cad.summary().grid_entries) / cells;
-  state.counters["grid_hits"] = static_cast<double>(cad.grid_queries()) /
-                                static_cast<double>(cad.grid_queries() + cad.tree_queries());
+  state.counters["grid_hits"] =
+      static_cast<double>(cad.grid_queries()) /
+      static_cast<double>(cad.grid_queries() + cad.ring_queries() + cad.tree_queries());
 }
 BENCHMARK(BM_ClosestPoint)
     ->Args({0, 0})
     ->Args({10, 20})
     ->Args({10, 5})
+    ->Args({10, 3})
+    ->Args({10, 2})
+    ->Args({7, 3})
     ->Args({5, 5})
     ->Args({5, 2})
     ->Args({3, 2})

@@ -3,7 +3,9 @@ add_library(tracemet_evaluate step_height.cpp artefact_certificate.cpp decision.
   # Master-piece frame chain (seed 001 §4.2): 3-2-1 datum frames and eq 23, with covariances.
   uncertain_transform.cpp datum_frame.cpp frame_chain.cpp
   # CAD alignment and deviations (seed 004 §3.6.2); the AABB tree is in tracemet_evaluate_cgal.
-  mesh_distance.cpp align.cpp deviation.cpp deviation_map.cpp)
+  mesh_distance.cpp align.cpp deviation.cpp deviation_map.cpp
+  # 3-2-1 alignment from named datum features (tracemet align --datums).
+  datum_alignment.cpp)
 target_include_directories(tracemet_evaluate PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tracemet_evaluate PUBLIC tracemet_triangulate tracemet_uncertainty
   tracemet_geometry tracemet_core)

@@ -8,8 +8,10 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <utility>
 
 #include "core/error.h"
+#include "geometry/spatial_order.h"
 
 namespace tracemet {
 
@@ -24,6 +26,12 @@ void IcpOptions::validate() const {
           "translation_tolerance_mm must be finite and > 0");
   require(rotation_tolerance_rad > 0.0 && std::isfinite(rotation_tolerance_rad), c,
           "rotation_tolerance_rad must be finite and > 0");
+  require(convergence_sigma_fraction >= 0.0 && std::isfinite(convergence_sigma_fraction), c,
+          "convergence_sigma_fraction must be finite and >= 0");
+  require(coarse_levels >= 0 && coarse_levels <= 8, c, "coarse_levels must be in [0, 8]");
+  require(level_stride >= 2, c, "level_stride must be >= 2");
+  require(min_level_points >= kMinIcpPoints, c,
+          "min_level_points must be >= " + std::to_string(kMinIcpPoints));
   require(std::isfinite(loss_k), c, "loss_k must be finite");
   require(trim_fraction >= 0.0 && trim_fraction < 0.5, c, "trim_fraction must be in [0, 0.5)");
   require(max_distance_mm > 0.0, c, "max_distance_mm must be > 0");
@@ -152,16 +160,20 @@ class IcpProblem {
   Vector3d centroid_;
 };
 
-// Σ w JᵀJ and Σ w J r.
-void normal_equations(const Correspondences& c, Matrix6d* A, Vector6d* b) {
+// A = Σ w JᵀJ (IRLS), H = Σ ψ'(r) JᵀJ (the M-estimator's Hessian, up to the constant k σ
+// that cancels in the step) and g = Σ w r J (its gradient, likewise).
+void normal_equations(const Correspondences& c, Matrix6d* A, Matrix6d* H, Vector6d* g) {
   A->setZero();
-  b->setZero();
+  H->setZero();
+  g->setZero();
   for (std::size_t i = 0; i < c.r.size(); ++i) {
     if (c.w[i] <= 0.0) continue;
     A->selfadjointView<Eigen::Lower>().rankUpdate(c.J[i], c.w[i]);
-    *b += c.w[i] * c.r[i] * c.J[i];
+    H->selfadjointView<Eigen::Lower>().rankUpdate(c.J[i], c.dpsi[i]);
+    *g += c.w[i] * c.r[i] * c.J[i];
   }
   *A = A->selfadjointView<Eigen::Lower>();
+  *H = H->selfadjointView<Eigen::Lower>();
 }
 
 Isometry3d apply_step(const Vector6d& x, const Vector3d& centre, const Isometry3d& T) {
@@ -183,69 +195,159 @@ constexpr double kWeakEigenRatio = 1e-10;
 
 }  // namespace
 
+namespace {
+
+// One step from the correspondences and its length in standard uncertainties of the pose
+// (IcpOptions::convergence_sigma_fraction).
+struct Step {
+  Vector6d x = Vector6d::Zero();
+  double sigmas = 0.0;
+};
+// Σ w r² and Σ w.
+std::pair<double, double> weighted_sums(const Correspondences& c) {
+  double ss = 0.0, sw = 0.0;
+  for (std::size_t i = 0; i < c.r.size(); ++i) {
+    ss += c.w[i] * c.r[i] * c.r[i];
+    sw += c.w[i];
+  }
+  return {ss, sw};
+}
+// The least-norm solution of M x = −g over the eigen-directions of M above kWeakEigenRatio of
+// its largest eigenvalue (the data do not constrain the others: no move along them). False if
+// M is not positive semi-definite to that ratio or is zero.
+bool least_norm_solve(const Matrix6d& M, const Vector6d& g, Vector6d* x) {
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(M);
+  const double top = eig.eigenvalues().maxCoeff();
+  if (!(top > 0.0) || eig.eigenvalues().minCoeff() < -kWeakEigenRatio * top) return false;
+  x->setZero();
+  for (int k = 0; k < 6; ++k) {
+    const double lambda = eig.eigenvalues()[k];
+    if (lambda > kWeakEigenRatio * top)
+      *x -= eig.eigenvectors().col(k) * (eig.eigenvectors().col(k).dot(g) / lambda);
+  }
+  return true;
+}
+
+// Near the solution, Newton's step on the robust objective (Hessian H = Σ ψ' JᵀJ, when it is
+// positive semi-definite): quadratic convergence. Else the IRLS step (A = Σ w JᵀJ), a descent
+// direction that is safe from a poor start but alone converges linearly, at 1 − E[ψ']/E[w] ≈
+// 0.17 per iteration for Tukey at 4.685 on normal residuals (bench_align: 6 instead of 3
+// iterations on all points). Far off, the residuals are misfit rather than noise, H
+// under-weights them and its steps overshoot (bench_align diverges from 3°, 2 mm).
+// "Near": the previous step was shorter than kNewtonBelowSigmas standard uncertainties of the
+// pose; it then moves a residual by ~kNewtonBelowSigmas/√n of its σ, within the quadratic
+// region of the loss for n >= min_level_points. A Newton step that is long again hands the
+// next iteration back to IRLS.
+constexpr double kNewtonBelowSigmas = 10.0;
+
+Step robust_step(const Correspondences& c, bool newton) {
+  Matrix6d A, H;
+  Vector6d g;
+  normal_equations(c, &A, &H, &g);
+  Step s;
+  if (!(newton && least_norm_solve(H, g, &s.x)) && !least_norm_solve(A, g, &s.x))
+    throw NumericalError("icp: the normal matrix is zero (no usable point)");
+  const auto [ss, sw] = weighted_sums(c);
+  const double s2 = ss / std::max(sw - 6.0, 1.0);
+  s.sigmas = s2 > 0.0 ? std::sqrt(std::max(s.x.dot(A * s.x), 0.0) / s2)
+                      : std::numeric_limits<double>::infinity();
+  return s;
+}
+
+IcpIteration iteration_record(const Correspondences& c, const Step& step) {
+  IcpIteration h;
+  const auto [ss, sw] = weighted_sums(c);
+  h.points = c.r.size();
+  h.rms_mm = sw > 0.0 ? std::sqrt(ss / sw) : 0.0;
+  h.robust_sigma_mm = c.sigma;
+  h.used = c.used;
+  h.step_rotation_rad = step.x.head<3>().norm();
+  h.step_translation_mm = step.x.tail<3>().norm();
+  h.step_sigmas = step.sigmas;
+  return h;
+}
+
+bool is_converged(const IcpIteration& h, const IcpOptions& o) {
+  return (h.step_rotation_rad < o.rotation_tolerance_rad &&
+          h.step_translation_mm < o.translation_tolerance_mm) ||
+         (o.convergence_sigma_fraction > 0.0 && h.step_sigmas < o.convergence_sigma_fraction);
+}
+
+}  // namespace
+
 IcpResult align_icp(const std::vector<Vector3d>& scan_points, const MeshDistance& cad,
                     const Isometry3d& initial_cad_from_scan, const IcpOptions& options) {
   options.validate();
-  std::vector<Vector3d> points;
-  points.reserve(scan_points.size());
+  std::vector<Vector3d> finite;
+  finite.reserve(scan_points.size());
   for (const Vector3d& p : scan_points)
-    if (p.allFinite()) points.push_back(p);
-  if (points.size() < kMinIcpPoints)
-    throw InputError("icp: " + std::to_string(points.size()) + " finite scan points, need >= " +
+    if (p.allFinite()) finite.push_back(p);
+  if (finite.size() < kMinIcpPoints)
+    throw InputError("icp: " + std::to_string(finite.size()) + " finite scan points, need >= " +
                      std::to_string(kMinIcpPoints));
-  const IcpProblem problem(points, cad, options);
+  // Morton order: consecutive queries hit neighbouring grid cells and triangles (a scan in
+  // random order costs cache misses per query), and every k-th point is an even subsample.
+  std::vector<Vector3d> points;
+  points.reserve(finite.size());
+  for (std::size_t k : morton_order(finite)) points.push_back(finite[k]);
+
+  // Levels, coarsest first, the full data last.
+  std::vector<std::vector<Vector3d>> subsamples;
+  std::size_t stride = 1;
+  for (int l = 0; l < options.coarse_levels; ++l) {
+    stride *= static_cast<std::size_t>(options.level_stride);
+    if (points.size() / stride < options.min_level_points) break;
+    std::vector<Vector3d> sub;
+    for (std::size_t i = 0; i < points.size(); i += stride) sub.push_back(points[i]);
+    subsamples.insert(subsamples.begin(), std::move(sub));
+  }
 
   IcpResult result;
   IcpSummary& s = result.summary;
   s.points = points.size();
   Isometry3d T = initial_cad_from_scan;
   Correspondences c;
-  Matrix6d A;
-  Vector6d b;
-  for (int it = 0; it < options.max_iterations; ++it) {
-    problem.evaluate(T, &c);
-    normal_equations(c, &A, &b);
-    const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(A);
-    const double top = eig.eigenvalues().maxCoeff();
-    if (!(top > 0.0)) throw NumericalError("icp: the normal matrix is zero (no usable point)");
-    // Least-norm step: directions the data do not constrain are not moved along.
-    Vector6d x = Vector6d::Zero();
-    for (int k = 0; k < 6; ++k) {
-      const double lambda = eig.eigenvalues()[k];
-      if (lambda > kWeakEigenRatio * top)
-        x -= eig.eigenvectors().col(k) * (eig.eigenvectors().col(k).dot(b) / lambda);
+  bool newton = false;  // the previous step was short (robust_step)
+  auto iterate = [&](const IcpProblem& level) {
+    level.evaluate(T, &c);
+    const Vector3d centre = T * level.centroid();
+    const Step step = robust_step(c, newton);
+    T = apply_step(step.x, centre, T);
+    s.history.push_back(iteration_record(c, step));
+    ++s.iterations;
+    newton = step.sigmas < kNewtonBelowSigmas;
+    return centre;
+  };
+  for (const std::vector<Vector3d>& sub : subsamples) {
+    const IcpProblem level(sub, cad, options);
+    for (int it = 0; it < options.max_iterations; ++it) {
+      iterate(level);
+      if (is_converged(s.history.back(), options)) break;
     }
-    const Vector3d centre = T * problem.centroid();
-    T = apply_step(x, centre, T);
+  }
 
-    IcpIteration h;
-    double ss = 0.0, sw = 0.0;
-    for (std::size_t i = 0; i < c.r.size(); ++i) {
-      ss += c.w[i] * c.r[i] * c.r[i];
-      sw += c.w[i];
-    }
-    h.rms_mm = sw > 0.0 ? std::sqrt(ss / sw) : 0.0;
-    h.robust_sigma_mm = c.sigma;
-    h.used = c.used;
-    h.step_rotation_rad = x.head<3>().norm();
-    h.step_translation_mm = x.tail<3>().norm();
-    s.history.push_back(h);
-    s.iterations = it + 1;
-    if (h.step_rotation_rad < options.rotation_tolerance_rad &&
-        h.step_translation_mm < options.translation_tolerance_mm) {
+  const IcpProblem problem(points, cad, options);
+  Vector3d linearised_at = T * problem.centroid();
+  for (int it = 0; it < options.max_iterations; ++it) {
+    linearised_at = iterate(problem);
+    ++s.full_iterations;
+    if (is_converged(s.history.back(), options)) {
       s.converged = true;
       break;
     }
   }
   s.termination = s.converged ? "converged" : "max_iterations";
-  if (!s.converged)
+  if (!s.converged) {
     s.warnings.push_back("ICP did not converge in " + std::to_string(options.max_iterations) +
-                         " iterations (last step " +
+                         " iterations on all points (last step " +
                          std::to_string(s.history.back().step_translation_mm) + " mm, " +
                          std::to_string(s.history.back().step_rotation_rad) + " rad)");
-
-  // Final pose: residuals, statistics and the sandwich covariance.
-  problem.evaluate(T, &c);
+    // Not converged: the statistics at the pose returned.
+    problem.evaluate(T, &c);
+    linearised_at = T * problem.centroid();
+  }
+  // Converged: the last full-data evaluation is the final linearisation (the step taken from
+  // it is below the tolerances); its residuals, statistics and the sandwich covariance.
   Matrix6d H = Matrix6d::Zero(), B = Matrix6d::Zero();
   double ss = 0.0;
   for (std::size_t i = 0; i < c.r.size(); ++i) {
@@ -260,7 +362,7 @@ IcpResult align_icp(const std::vector<Vector3d>& scan_points, const MeshDistance
   s.points_used = c.used;
   s.rms_mm = c.used > 0 ? std::sqrt(ss / static_cast<double>(c.used)) : 0.0;
   s.robust_sigma_mm = c.sigma;
-  s.covariance_centre_mm = T * problem.centroid();
+  s.covariance_centre_mm = linearised_at;
   const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(H);
   const double top = eig.eigenvalues().maxCoeff();
   Matrix6d H_inv = Matrix6d::Zero();
@@ -412,6 +514,10 @@ Json to_json(const IcpOptions& o) {
   return {{"max_iterations", o.max_iterations},
           {"translation_tolerance_mm", o.translation_tolerance_mm},
           {"rotation_tolerance_rad", o.rotation_tolerance_rad},
+          {"convergence_sigma_fraction", o.convergence_sigma_fraction},
+          {"coarse_levels", o.coarse_levels},
+          {"level_stride", o.level_stride},
+          {"min_level_points", o.min_level_points},
           {"loss", to_string(o.loss)},
           {"loss_k", loss_k_of(o)},
           {"trim_fraction", o.trim_fraction},
@@ -423,11 +529,13 @@ Json to_json(const IcpOptions& o) {
 Json to_json(const IcpSummary& s) {
   Json history = Json::array();
   for (const IcpIteration& h : s.history)
-    history.push_back({{"rms_mm", h.rms_mm},
+    history.push_back({{"points", h.points},
+                       {"rms_mm", h.rms_mm},
                        {"robust_sigma_mm", h.robust_sigma_mm},
                        {"used", h.used},
                        {"step_rotation_rad", h.step_rotation_rad},
-                       {"step_translation_mm", h.step_translation_mm}});
+                       {"step_translation_mm", h.step_translation_mm},
+                       {"step_sigmas", h.step_sigmas}});
   // JSON has no infinity: undetermined components are null.
   Json cov = Json::array();
   for (int i = 0; i < 6; ++i) {
@@ -441,6 +549,7 @@ Json to_json(const IcpSummary& s) {
   return {{"converged", s.converged},
           {"termination", s.termination},
           {"iterations", s.iterations},
+          {"full_iterations", s.full_iterations},
           {"points", s.points},
           {"points_used", s.points_used},
           {"rms_mm", s.rms_mm},

@@ -9,15 +9,26 @@
 // (evaluate/uncertain_transform.h pose_difference_about; the
 // centroid is subtracted so that rotation and translation are decoupled and well scaled):
 //   T ← [R(ω), c' − R(ω) c' + δ] ∘ T,   ∂r_i/∂(ω, δ) = ((q_i − c') × n_i, n_i),
-// solved by one Gauss-Newton step of the weighted normal equations per correspondence update
-// (IRLS). Weights: Huber or Tukey of r_i / (k σ), σ = 1.4826 · median |r_i| (the robust scale of
-// this iteration, so that the first iterations of a poor start are tolerant and the last ones
-// are not); points beyond max_distance_mm and the largest trim_fraction of |r| get weight 0.
+// solved by one step per correspondence update: the IRLS step of the weighted normal equations
+// Σ w JᵀJ x = −Σ w r J from a poor start, Newton's step (Hessian Σ ψ'(r) JᵀJ, quadratic
+// convergence) once the previous step was shorter than 10 standard uncertainties of the pose
+// (IRLS alone converges linearly, ~0.17 per iteration for Tukey). Weights: Huber or Tukey of
+// r_i / (k σ), σ = 1.4826 · median |r_i| (the robust scale of this iteration, so that the first
+// iterations of a poor start are tolerant and the last ones are not); points beyond
+// max_distance_mm and the largest trim_fraction of |r| get weight 0.
 // A 6×6 normal matrix is solved per iteration rather than handing 10⁵ residuals to Ceres: the
 // correspondences change every iteration and each solve is one Gauss-Newton step anyway.
+// Coarse to fine (IcpOptions::coarse_levels): the scan points are put in Morton order
+// (geometry/spatial_order.h: neighbouring queries hit neighbouring cells and triangles) and the
+// first levels iterate on every 64th, then every 8th of them, each to convergence; the last
+// iterations are on all points. The closest points are exact on every level.
 //
 // Covariance of the pose (the 6 parameters (ω rad, δ mm) of the perturbation above, about the
-// final c'): the M-estimator sandwich H⁻¹ B H⁻¹ · n/(n − 6) with H = Σ ψ'(r_i) J_iᵀJ_i and
+// c' of the final full-data linearisation, i.e. the evaluation whose step met the convergence
+// criterion, or the returned pose when it did not converge; a converged last step moves the
+// pose by less than convergence_sigma_fraction of its standard uncertainty, so another pass at
+// the returned pose would change the reported figures only by that order, and is saved):
+// the M-estimator sandwich H⁻¹ B H⁻¹ · n/(n − 6) with H = Σ ψ'(r_i) J_iᵀJ_i and
 // B = Σ ψ(r_i)² J_iᵀJ_i (Huber 1981, 7.6), i.e. the residual variance is estimated from the fit.
 // It assumes independent residuals: on real scans, where the CAD differs from the part by form
 // errors correlated over large areas, it is a lower bound (documented in the result).
@@ -46,11 +57,30 @@ namespace tracemet {
 inline constexpr std::size_t kMinIcpPoints = 12;
 
 struct IcpOptions {
+  // Iterations per level (coarse levels and the full data each get up to this many).
   int max_iterations = 60;
   // Converged when a step rotates by less than rotation_tolerance_rad and translates (at the
-  // centroid) by less than translation_tolerance_mm.
+  // centroid) by less than translation_tolerance_mm, or (convergence_sigma_fraction > 0) when
+  // the step is shorter than convergence_sigma_fraction standard uncertainties of the pose:
+  //   sqrt(xᵀ A x) / s < convergence_sigma_fraction,
+  // x the step (ω rad, δ mm), A = Σ w J ᵀJ the iteration's normal matrix and
+  // s² = Σ w r² / (Σ w − 6) its residual variance (mm²): the step's Mahalanobis length under
+  // the Gauss-Newton covariance s² A⁻¹ (dimensionless). At 1e-3 the steps still to come change
+  // the pose by a thousandth of its uncertainty. The absolute tolerances decide noise-free data
+  // (s → 0). The reported covariance is not this one: it is the sandwich of the final
+  // full-data linearisation (see above).
   double translation_tolerance_mm = 1e-8;
   double rotation_tolerance_rad = 1e-10;
+  double convergence_sigma_fraction = 1e-3;  // >= 0; 0: the absolute tolerances only
+  // Coarse to fine: up to coarse_levels levels before the full data, level l (0 the coarsest)
+  // on every level_stride^(coarse_levels − l)-th point of the scan in Morton order (an even,
+  // deterministic subsample), each iterated to convergence (the criterion above, with the
+  // level's own s and A), as long as a level keeps >= min_level_points points. The last
+  // iterations, the convergence decision and the covariance are always on all points. 0: all
+  // iterations on all points.
+  int coarse_levels = 2;               // in [0, 8]
+  int level_stride = 8;                // >= 2
+  std::size_t min_level_points = 1000; // >= kMinIcpPoints
   RobustLoss loss = RobustLoss::kTukey;  // the losses of evaluate/parallel_planes.h
   // k of the loss in units of the robust σ: Tukey 4.685, Huber 1.345 (95 % efficiency at the
   // normal distribution). <= 0: that default for the loss.
@@ -65,21 +95,28 @@ struct IcpOptions {
 };
 
 struct IcpIteration {
+  std::size_t points = 0;        // points evaluated (a subsample on the coarse levels)
   double rms_mm = 0.0;           // RMS of the weighted residuals of the used points
   double robust_sigma_mm = 0.0;  // σ of the weights
   std::size_t used = 0;          // points with weight > 0
   double step_rotation_rad = 0.0, step_translation_mm = 0.0;
+  double step_sigmas = 0.0;  // the step's Mahalanobis length sqrt(xᵀAx)/s (IcpOptions)
 };
 
 struct IcpSummary {
   bool converged = false;
   std::string termination = "not run";  // "converged", "max_iterations"
-  int iterations = 0;
-  std::size_t points = 0;       // finite scan points given
-  std::size_t points_used = 0;  // weight > 0 at the final pose
-  double rms_mm = 0.0;          // RMS of the residuals of the used points at the final pose
+  int iterations = 0;       // all levels (history has one entry per iteration)
+  int full_iterations = 0;  // on all points
+  std::size_t points = 0;   // finite scan points given
+  // Statistics and covariance from the final full-data linearisation: the pose before the
+  // last step when it converged (that step is below the tolerances, so below
+  // convergence_sigma_fraction of the uncertainty), else the returned pose.
+  std::size_t points_used = 0;  // weight > 0 at the final linearisation
+  double rms_mm = 0.0;          // RMS of the residuals of the used points there
   double robust_sigma_mm = 0.0;
-  // Pose covariance, (ω rad, δ mm) about covariance_centre_mm (the moved scan centroid).
+  // Pose covariance, (ω rad, δ mm) about covariance_centre_mm (the scan centroid moved by the
+  // pose of the final linearisation).
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
   Eigen::Vector3d covariance_centre_mm = Eigen::Vector3d::Zero();
   // Unit directions of (ω, δ) space with a normal-matrix eigenvalue below 1e-10 of the largest

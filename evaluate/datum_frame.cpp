@@ -40,11 +40,13 @@ DatumPlaneFit fit_datum_plane(const DatumCloud& cloud, const std::string& role,
     mean += cloud.points[i];
   }
   mean /= static_cast<double>(n_points);
-  const Eigen::Vector3d towards_viewpoint = options.viewpoint_mm - mean;
-  if (!(towards_viewpoint.norm() > 0))
-    throw InputError(who +
-                     ": the viewpoint is at the datum's centroid, so the normal's side is "
-                     "undefined (DatumFrameOptions::viewpoint_mm)");
+  const Eigen::Vector3d towards_viewpoint =
+      cloud.outward_hint ? *cloud.outward_hint : Eigen::Vector3d(options.viewpoint_mm - mean);
+  if (!towards_viewpoint.allFinite() || !(towards_viewpoint.norm() > 0))
+    throw InputError(who + (cloud.outward_hint
+                                ? ": the outward hint is zero or not finite (DatumCloud::outward_hint)"
+                                : ": the viewpoint is at the datum's centroid, so the normal's side "
+                                  "is undefined (DatumFrameOptions::viewpoint_mm)"));
   std::vector<std::vector<std::size_t>> levels(1, std::vector<std::size_t>(n_points));
   std::iota(levels[0].begin(), levels[0].end(), std::size_t{0});
   ParallelPlanesFit f;
@@ -117,6 +119,37 @@ double line_angle(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::atan2(a.cross(b).norm(), std::abs(a.dot(b)));
 }
 
+struct DatumAngles {
+  double primary_secondary_rad = 0.0, tertiary_rad = 0.0;
+};
+
+// Degenerate datum systems: each pair, then the tertiary against the primary-secondary line.
+// InputError naming the datums; the angles otherwise.
+DatumAngles check_datum_system(const std::array<Eigen::Vector3d, 3>& n,
+                               const std::array<std::string, 3>& names, double min_angle_rad) {
+  static const std::array<const char*, 3> roles = {"primary", "secondary", "tertiary"};
+  DatumAngles out;
+  const std::array<std::array<int, 2>, 3> pairs = {{{0, 1}, {0, 2}, {1, 2}}};
+  for (const auto& p : pairs) {
+    const double angle = line_angle(n[p[0]], n[p[1]]);
+    if (p[0] == 0 && p[1] == 1) out.primary_secondary_rad = angle;
+    if (angle < min_angle_rad)
+      throw InputError(datum_label(roles[p[1]], names[p[1]]) + " is nearly parallel to " +
+                       datum_label(roles[p[0]], names[p[0]]) + " (angle between normals " +
+                       angle_text(angle) + ", at least " + angle_text(min_angle_rad) +
+                       " needed: DatumFrameOptions::min_angle_rad)");
+  }
+  const Eigen::Vector3d line = n[0].cross(n[1]).normalized();
+  out.tertiary_rad = std::asin(std::min(1.0, std::abs(n[2].dot(line))));
+  if (out.tertiary_rad < min_angle_rad)
+    throw InputError(datum_label(roles[2], names[2]) + " is nearly parallel to the line where " +
+                     datum_label(roles[0], names[0]) + " and " + datum_label(roles[1], names[1]) +
+                     " meet (its normal is " + angle_text(out.tertiary_rad) +
+                     " out of their plane, at least " + angle_text(min_angle_rad) +
+                     " needed): the three planes do not fix an origin");
+  return out;
+}
+
 }  // namespace
 
 void DatumFrameOptions::validate() const {
@@ -146,26 +179,10 @@ DatumFrame fit_datum_frame_321(const DatumCloud& primary, const DatumCloud& seco
     m[k] = s.planes[k].centroid;
   }
 
-  // Degenerate datum systems: each pair, then the tertiary against the primary-secondary line.
-  const std::array<std::array<int, 2>, 3> pairs = {{{0, 1}, {0, 2}, {1, 2}}};
-  for (const auto& p : pairs) {
-    const double angle = line_angle(n[p[0]], n[p[1]]);
-    if (p[0] == 0 && p[1] == 1) s.primary_secondary_angle_rad = angle;
-    if (angle < options.min_angle_rad)
-      throw InputError(datum_label(roles[p[1]], clouds[p[1]]->name) + " is nearly parallel to " +
-                       datum_label(roles[p[0]], clouds[p[0]]->name) + " (angle between normals " +
-                       angle_text(angle) + ", at least " + angle_text(options.min_angle_rad) +
-                       " needed: DatumFrameOptions::min_angle_rad)");
-  }
-  const Eigen::Vector3d line = n[0].cross(n[1]).normalized();
-  s.tertiary_angle_rad = std::asin(std::min(1.0, std::abs(n[2].dot(line))));
-  if (s.tertiary_angle_rad < options.min_angle_rad)
-    throw InputError(
-        datum_label(roles[2], tertiary.name) + " is nearly parallel to the line where " +
-        datum_label(roles[0], primary.name) + " and " + datum_label(roles[1], secondary.name) +
-        " meet (its normal is " + angle_text(s.tertiary_angle_rad) +
-        " out of their plane, at least " + angle_text(options.min_angle_rad) +
-        " needed): the three planes do not fix an origin");
+  const DatumAngles angles = check_datum_system(
+      n, {primary.name, secondary.name, tertiary.name}, options.min_angle_rad);
+  s.primary_secondary_angle_rad = angles.primary_secondary_rad;
+  s.tertiary_angle_rad = angles.tertiary_rad;
 
   const Eigen::Isometry3d frame = frame_from_planes(n, m);
   result.cloud_from_datum.value = frame;
@@ -196,6 +213,33 @@ DatumFrame fit_datum_frame_321(const DatumCloud& primary, const DatumCloud& seco
       s.warnings.push_back(datum_label(p.role, p.name) + ": plane fit: " + p.termination);
   s.status = "ok";
   return result;
+}
+
+NominalDatumFrame nominal_datum_frame_321(const NominalDatumPlane& primary,
+                                          const NominalDatumPlane& secondary,
+                                          const NominalDatumPlane& tertiary,
+                                          const DatumFrameOptions& options) {
+  options.validate();
+  const std::array<const NominalDatumPlane*, 3> planes = {&primary, &secondary, &tertiary};
+  static const std::array<const char*, 3> roles = {"primary", "secondary", "tertiary"};
+  std::array<Eigen::Vector3d, 3> n, m;
+  for (int k = 0; k < 3; ++k) {
+    const std::string who = datum_label(roles[k], planes[k]->name);
+    if (!planes[k]->point_mm.allFinite() || !planes[k]->normal.allFinite())
+      throw InputError(who + ": the nominal plane has a non-finite point or normal");
+    if (std::abs(planes[k]->normal.norm() - 1.0) > 1e-6)
+      throw InputError(who + ": the nominal plane's normal is not a unit vector (length " +
+                       std::to_string(planes[k]->normal.norm()) + ")");
+    n[k] = planes[k]->normal;
+    m[k] = planes[k]->point_mm;
+  }
+  const DatumAngles angles = check_datum_system(
+      n, {primary.name, secondary.name, tertiary.name}, options.min_angle_rad);
+  NominalDatumFrame out;
+  out.model_from_datum = frame_from_planes(n, m);
+  out.primary_secondary_angle_rad = angles.primary_secondary_rad;
+  out.tertiary_angle_rad = angles.tertiary_rad;
+  return out;
 }
 
 Json to_json(const DatumFrameOptions& o) {

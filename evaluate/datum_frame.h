@@ -7,7 +7,12 @@
 //   tertiary plane  → origin = the point common to the three planes (solves nₖ·p = nₖ·mₖ)
 // Every normal is oriented towards `DatumFrameOptions::viewpoint_mm` (the sensor origin in the
 // cloud's frame): a surface the sensor sees has its outward normal facing the sensor, so this is
-// the outward (material-to-air) normal, the same on the CMM and in every scan.
+// the outward (material-to-air) normal, the same on the CMM and in every scan. A datum with an
+// `outward_hint` is oriented along that direction instead (e.g. the CAD's outward normal moved
+// into the scan by a rough pose, evaluate/datum_alignment.h).
+//
+// nominal_datum_frame_321 builds the same frame from three exact planes (a CAD model's datum
+// features), with the same checks, so that a scan's datum frame and the model's correspond.
 //
 // Each plane is fitted robustly by evaluate/parallel_planes.h with one level (Tukey IRLS by
 // default; the plain least-squares fit is the TLS fit of geometry/plane.h). Plane covariance,
@@ -32,6 +37,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -47,6 +54,16 @@ namespace tracemet {
 struct DatumCloud {
   std::string name;
   std::vector<Eigen::Vector3d> points;
+  // When set (need not be unit, must not be zero): the normal is oriented so that
+  // n·outward_hint > 0, instead of towards DatumFrameOptions::viewpoint_mm.
+  std::optional<Eigen::Vector3d> outward_hint;
+};
+
+// An exact datum plane of a model: a point on it (mm) and its outward unit normal.
+struct NominalDatumPlane {
+  std::string name;
+  Eigen::Vector3d point_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
 };
 
 struct DatumFrameOptions {
@@ -92,6 +109,20 @@ struct DatumFrame {
 [[nodiscard]] DatumFrame fit_datum_frame_321(const DatumCloud& primary, const DatumCloud& secondary,
                                              const DatumCloud& tertiary,
                                              const DatumFrameOptions& options = {});
+
+// The 3-2-1 frame of three nominal planes (model_from_datum, no covariance), built as
+// fit_datum_frame_321 builds it from fitted planes. Only `min_angle_rad` of the options is
+// used. InputError naming the datums for a non-finite point, a normal that is not unit
+// (within 1e-6) or a degenerate datum system (as fit_datum_frame_321).
+struct NominalDatumFrame {
+  Eigen::Isometry3d model_from_datum = Eigen::Isometry3d::Identity();
+  double primary_secondary_angle_rad = 0.0;  // as in DatumFrameSummary
+  double tertiary_angle_rad = 0.0;
+};
+[[nodiscard]] NominalDatumFrame nominal_datum_frame_321(const NominalDatumPlane& primary,
+                                                        const NominalDatumPlane& secondary,
+                                                        const NominalDatumPlane& tertiary,
+                                                        const DatumFrameOptions& options = {});
 
 [[nodiscard]] Json to_json(const DatumFrameOptions& options);
 [[nodiscard]] Json to_json(const DatumFrameSummary& summary);

@@ -150,10 +150,22 @@ DeviationResult analyse_deviations(const std::vector<Vector3d>& points_in_cad,
                            "hold only the alignment term");
   out.overall = statistics_of(out.deviation_mm, out.u_deviation_mm, matched, options);
   if (regions) {
-    for (std::size_t r = 0; r < by_region.size(); ++r)
-      out.regions.push_back(
-          {regions->names[r],
-           statistics_of(out.deviation_mm, out.u_deviation_mm, by_region[r], options)});
+    for (std::size_t r = 0; r < by_region.size(); ++r) {
+      RegionDeviation region;
+      region.name = regions->names[r];
+      region.points = by_region[r].size();
+      if (by_region[r].empty()) {
+        region.no_statistics_reason =
+            "no matched scan point has its closest CAD surface point in this region (not "
+            "scanned, or farther than max_distance_mm)";
+        out.warnings.push_back("region '" + region.name + "': " + region.no_statistics_reason +
+                               ": it has no deviation statistics");
+      } else {
+        region.statistics =
+            statistics_of(out.deviation_mm, out.u_deviation_mm, by_region[r], options);
+      }
+      out.regions.push_back(region);
+    }
   }
   // Histogram.
   double range = options.histogram_range_mm;
@@ -210,7 +222,12 @@ Json to_json(const DeviationStatistics& s) {
 Json to_json(const DeviationResult& r) {
   Json regions = Json::array();
   for (const RegionDeviation& g : r.regions)
-    regions.push_back({{"name", g.name}, {"statistics", to_json(g.statistics)}});
+    regions.push_back(
+        {{"name", g.name},
+         {"points", g.points},
+         {"statistics", g.statistics ? to_json(*g.statistics) : Json(nullptr)},
+         {"no_statistics_reason",
+          g.statistics ? Json(nullptr) : Json(g.no_statistics_reason)}});
   const DeviationOptions& o = r.options;
   Json tolerance = nullptr;
   if (o.tolerance) tolerance = {{"lower_mm", o.tolerance->lower}, {"upper_mm", o.tolerance->upper}};

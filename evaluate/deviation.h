@@ -67,7 +67,11 @@ struct DeviationHistogram {
 
 struct RegionDeviation {
   std::string name;
-  DeviationStatistics statistics;
+  std::size_t points = 0;  // matched points whose closest surface point lies in the region
+  // The region's statistics; nullopt when no matched point lies nearest to it (zeros would read
+  // as a perfect region), and then `no_statistics_reason` says why.
+  std::optional<DeviationStatistics> statistics;
+  std::string no_statistics_reason;
 };
 
 struct DeviationResult {
@@ -77,6 +81,7 @@ struct DeviationResult {
   std::size_t unmatched = 0;
   DeviationStatistics overall;
   std::vector<RegionDeviation> regions;  // empty when the CAD has no named regions
+  // (a region without points is warned about in `warnings`)
   DeviationHistogram histogram;
   std::vector<std::string> warnings;
   DeviationOptions options;

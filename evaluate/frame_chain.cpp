@@ -38,21 +38,10 @@ UncertainTransform product(const std::vector<UncertainTransform>& inputs,
   for (std::size_t j = k; j-- > 0;) suffix[j] = f[j] * suffix[j + 1];
   std::vector<Matrix6d> jac(inputs.size(), Matrix6d::Zero());
   for (std::size_t j = 0; j < k; ++j) {
-    // prefix · (f_j · suffix): δ of the whole by δ of f_j.
-    const Eigen::Matrix3d rl = prefix[j].linear();
-    Matrix6d d = Matrix6d::Zero();
-    d.topLeftCorner<3, 3>() = rl;
-    d.bottomLeftCorner<3, 3>() = -rl * skew(f[j].linear() * suffix[j + 1].translation());
-    d.bottomRightCorner<3, 3>() = rl;
-    if (factors[j].inverted) {
-      const Eigen::Isometry3d& v = inputs[factors[j].input].value;
-      const Eigen::Matrix3d rt = v.linear().transpose();
-      Matrix6d inv = Matrix6d::Zero();
-      inv.topLeftCorner<3, 3>() = -rt;
-      inv.bottomLeftCorner<3, 3>() = -rt * skew(v.translation());
-      inv.bottomRightCorner<3, 3>() = -rt;
-      d = d * inv;
-    }
+    // prefix · (f_j · suffix): δ of the whole by δ of f_j (uncertain_transform.h).
+    Matrix6d d =
+        product_jacobian_right(prefix[j]) * product_jacobian_left(f[j], suffix[j + 1]);
+    if (factors[j].inverted) d = d * inverse_jacobian(inputs[factors[j].input].value);
     jac[factors[j].input] += d;
   }
   UncertainTransform out;

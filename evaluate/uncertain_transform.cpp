@@ -19,6 +19,12 @@ Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w) {
   return Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
 }
 
+Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d s;
+  s << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return s;
+}
+
 std::string fmt(double v) {
   std::ostringstream s;
   s.precision(3);
@@ -58,6 +64,48 @@ Matrix6d covariance_about_origin(const Matrix6d& covariance_about_centre,
   // δt = δ + ω × r = δ − [r]× ω
   J.block<3, 3>(3, 0) << 0, r.z(), -r.y(), -r.z(), 0, r.x(), r.y(), -r.x(), 0;
   return J * covariance_about_centre * J.transpose();
+}
+
+Matrix6d product_jacobian_left(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+  Matrix6d j = Matrix6d::Identity();
+  j.bottomLeftCorner<3, 3>() = -skew(a.linear() * b.translation());
+  return j;
+}
+
+Matrix6d product_jacobian_right(const Eigen::Isometry3d& a) {
+  Matrix6d j = Matrix6d::Zero();
+  j.topLeftCorner<3, 3>() = a.linear();
+  j.bottomRightCorner<3, 3>() = a.linear();
+  return j;
+}
+
+Matrix6d inverse_jacobian(const Eigen::Isometry3d& a) {
+  const Eigen::Matrix3d rt = a.linear().transpose();
+  Matrix6d j = Matrix6d::Zero();
+  j.topLeftCorner<3, 3>() = -rt;
+  j.bottomLeftCorner<3, 3>() = -rt * skew(a.translation());
+  j.bottomRightCorner<3, 3>() = -rt;
+  return j;
+}
+
+UncertainTransform compose(const UncertainTransform& c_from_b, const UncertainTransform& b_from_a) {
+  const Matrix6d jl = product_jacobian_left(c_from_b.value, b_from_a.value);
+  const Matrix6d jr = product_jacobian_right(c_from_b.value);
+  UncertainTransform out;
+  out.value = c_from_b.value * b_from_a.value;
+  out.covariance = jl * c_from_b.covariance * jl.transpose() +
+                   jr * b_from_a.covariance * jr.transpose();
+  out.covariance = 0.5 * (out.covariance + out.covariance.transpose());
+  return out;
+}
+
+UncertainTransform inverse(const UncertainTransform& b_from_a) {
+  const Matrix6d j = inverse_jacobian(b_from_a.value);
+  UncertainTransform out;
+  out.value = b_from_a.value.inverse();
+  out.covariance = j * b_from_a.covariance * j.transpose();
+  out.covariance = 0.5 * (out.covariance + out.covariance.transpose());
+  return out;
 }
 
 void check_uncertain_transform(const UncertainTransform& t, double rotation_tolerance,

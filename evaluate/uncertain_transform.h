@@ -49,6 +49,20 @@ struct UncertainTransform {
                                                const Eigen::Isometry3d& b_from_a,
                                                const Eigen::Vector3d& centre);
 
+// First-order Jacobians of products and inverses in this parametrisation (rows: δ of the
+// result, columns: δ of the factor):
+//   C = A·B:  δ_C = product_jacobian_left(A, B)·δ_A + product_jacobian_right(A)·δ_B,
+//             left = [[I, 0], [−[R_A t_B]×, I]], right = [[R_A, 0], [0, R_A]];
+//   D = A⁻¹:  δ_D = inverse_jacobian(A)·δ_A = [[−R_Aᵀ, 0], [−R_Aᵀ [t_A]×, −R_Aᵀ]]·δ_A.
+[[nodiscard]] Matrix6d product_jacobian_left(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b);
+[[nodiscard]] Matrix6d product_jacobian_right(const Eigen::Isometry3d& a);
+[[nodiscard]] Matrix6d inverse_jacobian(const Eigen::Isometry3d& a);
+// c_from_a = c_from_b · b_from_a of two independent uncertain transforms, and the inverse, with
+// their first-order covariances (the Jacobians above).
+[[nodiscard]] UncertainTransform compose(const UncertainTransform& c_from_b,
+                                         const UncertainTransform& b_from_a);
+[[nodiscard]] UncertainTransform inverse(const UncertainTransform& b_from_a);
+
 // Checks a transform given as input: finite, rotation orthonormal (every entry of RᵀR − I
 // within `rotation_tolerance`) with det R = +1, covariance finite, symmetric and positive
 // semi-definite (to rounding). Throws InputError "<where>: ..." naming what is wrong.

@@ -63,11 +63,14 @@ const std::vector<Command>& commands() {
                    "      cloud's per-point covariances (the noise bias of the PV is reported)",
        tracemet::cli::run_evaluate},
       {"align", "align CLOUD --cad MESH[,MESH...] --out RESULT.json [--init POSE.json]\n"
+                "      [--datums DATUMS.json [--alignment best-fit|datums]]\n"
                 "      [--deviation-map MAP.png] [--cloud-units mm|m|um|inch] [--cad-units U]\n"
                 "      [--tolerance-mm T] [--decision-rule R] [--loss tukey|huber|none]\n"
                 "      [--trim F] [--max-distance-mm D] [--threads N]\n"
-                "      ICP of the scan against the exact CAD surface (start: POSE.json or the\n"
-                "      principal axes), pose covariance, signed deviations (+ outside) with\n"
+                "      ICP of the scan against the exact CAD surface (start: POSE.json or an\n"
+                "      earlier RESULT.json, the 3-2-1 datums, or the principal axes); with\n"
+                "      --alignment datums the datum reference frame instead of the ICP; pose\n"
+                "      covariance, signed deviations (+ outside) with\n"
                 "      statistics per region (one per CAD file), histogram and colour map; with\n"
                 "      --tolerance-mm the ISO 14253-1 verdict (exit code 1 unless pass)",
        tracemet::cli::run_align},

@@ -4,6 +4,8 @@ tracemet_add_test(evaluate parallel_planes_test LABELS unit LIBS tracemet_evalua
 # Master-piece frame chain (seed 001 eq 23): 3-2-1 datum frames, eq 23 against robot errors,
 # covariance honesty over 200 simulated campaigns (~4 s CPU).
 tracemet_add_test(evaluate frame_chain_test LABELS unit LIBS tracemet_evaluate)
+# 3-2-1 alignment from named datums: nominal frame, Jacobians, covariance over 60 scans (~2 s).
+tracemet_add_test(evaluate datum_alignment_test LABELS unit LIBS tracemet_evaluate)
 # Simulate + reconstruct + evaluate the default step master (~30 s); CLI bad-input cases.
 tracemet_add_test(evaluate step_evaluation_test LABELS accuracy TIMEOUT 600
   LIBS tracemet_evaluate tracemet_sim tracemet_triangulate tracemet_io tracemet_core)
@@ -18,6 +20,8 @@ tracemet_add_test(evaluate step_coverage_test LABELS slow TIMEOUT 5400
 tracemet_add_test(evaluate flatness_test LABELS unit LIBS tracemet_evaluate)
 tracemet_add_test(evaluate flatness_mc_test LABELS slow TIMEOUT 1200 LIBS tracemet_evaluate)
 tracemet_add_test(evaluate mesh_distance_test LABELS unit LIBS tracemet_evaluate)
+# Pseudo-normal signs at concave edges and corners, sharp edges and a welded seam (grid and tree).
+tracemet_add_test(evaluate mesh_distance_concave_test LABELS unit LIBS tracemet_evaluate)
 # ICP: noise-free recovery from 30° / 20 mm and the covariance check over 40 noisy scans.
 tracemet_add_test(evaluate align_test LABELS unit LIBS tracemet_evaluate)
 tracemet_add_test(evaluate deviation_test LABELS unit LIBS tracemet_evaluate opencv_imgcodecs)

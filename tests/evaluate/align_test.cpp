@@ -158,6 +158,40 @@ TEST(AlignIcp, NoisyScanWithOutliersIsWithinItsCovariance) {
   }
 }
 
+// Coarse to fine changes the work, not the estimate: with and without the subsample levels the
+// ICP ends at the same pose to a small fraction of its standard uncertainty (both stop within
+// convergence_sigma_fraction = 1e-3 of it), with the same covariance.
+TEST(AlignIcp, CoarseToFineEndsAtTheFullDataEstimate) {
+  Rng rng(test::seed_from_test_name());
+  const TriangleMesh part = test_part();
+  const MeshDistance cad(part);
+  constexpr double kNoiseMm = 0.01;
+  constexpr double kSamePoseSigmas = 0.01;      // per component, in its standard uncertainty
+  constexpr double kSameCovarianceRel = 1e-3;   // relative, per diagonal entry
+  std::vector<Vector3d> pts = sample_surface(part, 40000, rng);
+  for (Vector3d& p : pts) p += kNoiseMm * Vector3d(rng.normal(), rng.normal(), rng.normal());
+  const Isometry3d cad_from_scan = pose({1, -1, 2}, 0.04, {0.6, -0.4, 0.3});
+  const std::vector<Vector3d> scan = move(pts, cad_from_scan.inverse());
+  IcpOptions fine_only;
+  fine_only.coarse_levels = 0;
+  const IcpResult coarse = align_icp(scan, cad, Isometry3d::Identity());
+  const IcpResult full = align_icp(scan, cad, Isometry3d::Identity(), fine_only);
+  ASSERT_TRUE(coarse.summary.converged);
+  ASSERT_TRUE(full.summary.converged);
+  EXPECT_EQ(full.summary.iterations, full.summary.full_iterations);
+  EXPECT_LT(coarse.summary.full_iterations, coarse.summary.iterations);  // levels were used
+  EXPECT_LT(coarse.summary.history.front().points, coarse.summary.points);
+  const Vector6d d = pose_difference_about(coarse.cad_from_scan, full.cad_from_scan,
+                                           full.summary.covariance_centre_mm);
+  for (int k = 0; k < 6; ++k) {
+    const double sigma = std::sqrt(full.summary.covariance(k, k));
+    EXPECT_LT(std::abs(d[k]), kSamePoseSigmas * sigma) << "component " << k;
+    EXPECT_NEAR(coarse.summary.covariance(k, k), full.summary.covariance(k, k),
+                kSameCovarianceRel * full.summary.covariance(k, k))
+        << "component " << k;
+  }
+}
+
 // A plane constrains only 3 of the 6 parameters: the step is least-norm and the result says so.
 TEST(AlignIcp, SlidingDirectionsAreReported) {
   Rng rng(test::seed_from_test_name());
@@ -182,6 +216,14 @@ TEST(AlignIcp, BadInputIsAnError) {
   IcpOptions o;
   o.trim_fraction = 0.6;
   EXPECT_THROW(o.validate(), InputError);
+  for (auto bad : {+[](IcpOptions& x) { x.convergence_sigma_fraction = -1e-3; },
+                   +[](IcpOptions& x) { x.coarse_levels = 9; },
+                   +[](IcpOptions& x) { x.level_stride = 1; },
+                   +[](IcpOptions& x) { x.min_level_points = kMinIcpPoints - 1; }}) {
+    IcpOptions b;
+    bad(b);
+    EXPECT_THROW(b.validate(), InputError);
+  }
   std::vector<Vector3d> far(100, Vector3d(100, 100, 100));
   IcpOptions near;
   near.max_distance_mm = 1.0;

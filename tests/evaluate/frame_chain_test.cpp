@@ -75,7 +75,7 @@ Matrix6d diagonal_covariance(double sigma_rot, double sigma_trans) {
 // the LTS frame.
 std::array<DatumCloud, 3> scan_corner(const Eigen::Isometry3d& lts_from_element, Rng& rng,
                                       double noise_mm, int per_face = kPointsPerFace) {
-  std::array<DatumCloud, 3> faces = {DatumCloud{"A", {}}, DatumCloud{"B", {}}, DatumCloud{"C", {}}};
+  std::array<DatumCloud, 3> faces = {DatumCloud{"A", {}, {}}, DatumCloud{"B", {}, {}}, DatumCloud{"C", {}, {}}};
   for (int f = 0; f < 3; ++f)
     for (int k = 0; k < per_face; ++k) {
       const double u = -(kEdgeMarginMm + (kFaceMm - kEdgeMarginMm) * rng.uniform());
@@ -286,13 +286,13 @@ TEST(DatumFrame, DegenerateDatumsNameTheDatum) {
   const Eigen::Isometry3d truth = view_pose(0);
   const auto faces = scan_corner(truth, rng, kNoiseMm);
   // Secondary = the primary face shifted 1 mm along its normal: parallel planes.
-  DatumCloud parallel{"B-parallel", {}};
+  DatumCloud parallel{"B-parallel", {}, {}};
   for (const auto& p : faces[0].points) parallel.points.push_back(p + truth.linear().col(2));
   expect_input_error([&] { (void)fit_datum_frame_321(faces[0], parallel, faces[2]); },
                      {"secondary datum 'B-parallel'", "nearly parallel", "primary datum 'A'"});
   // Tertiary whose normal lies in the plane of the other two (normal (1, 0, 1)/√2 in the
   // element frame): the three planes share a line, no origin.
-  DatumCloud slanted{"C-slanted", {}};
+  DatumCloud slanted{"C-slanted", {}, {}};
   for (int k = 0; k < 400; ++k) {
     const double u = 10 * rng.uniform(), v = 10 * rng.uniform();
     const Eigen::Vector3d p = Eigen::Vector3d(-u, -v, u) + Eigen::Vector3d(0, 0, -20);
@@ -301,7 +301,7 @@ TEST(DatumFrame, DegenerateDatumsNameTheDatum) {
   expect_input_error([&] { (void)fit_datum_frame_321(faces[0], faces[1], slanted); },
                      {"tertiary datum 'C-slanted'", "line where"});
   // Too few points.
-  DatumCloud sparse{"A-sparse", {faces[0].points.begin(), faces[0].points.begin() + 12}};
+  DatumCloud sparse{"A-sparse", {faces[0].points.begin(), faces[0].points.begin() + 12}, {}};
   expect_input_error([&] { (void)fit_datum_frame_321(sparse, faces[1], faces[2]); },
                      {"primary datum 'A-sparse'", "12 points", "min_points"});
   DatumFrameOptions bad;

@@ -63,14 +63,22 @@ TEST(ClosestPointOnTriangle, ReportsTheFeature) {
 }
 
 // The grid answers exactly what the AABB tree answers (same distance to 1e-12 mm, same sign)
-// for points in the band, beyond it and outside the grid.
+// for points in the band (own cell), beyond it (ring search), and outside the grid or deep
+// inside the sphere beyond kMaxRingRadius rings (the tree).
 TEST(MeshDistance, GridAgreesWithTheAabbTree) {
   Rng rng(test::seed_from_test_name());
   const TriangleMesh sphere = make_icosphere_mesh({3, -2, 5}, 20.0, 4);  // 5120 triangles
   const MeshDistance cad(sphere);
   EXPECT_EQ(cad.summary().degenerate_faces, 0u);
+  EXPECT_TRUE(cad.summary().grid) << cad.summary().grid_note;
   EXPECT_GT(cad.summary().grid_entries, sphere.faces.size());
   constexpr double kAgreeMm = 1e-12;
+  // The tree is built on the first query that needs it, not before.
+  for (int i = 0; i < 100; ++i) {
+    const Vector3d dir = Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+    (void)cad.closest(Vector3d(3, -2, 5) + (20.0 + 0.05 * rng.normal()) * dir);
+  }
+  EXPECT_FALSE(cad.tree_built());
   for (int i = 0; i < 4000; ++i) {
     // Radii from 0 to 60 mm: close to the surface (in the band, ~0.65 mm: half the mean edge),
     // a few mm off (mostly beyond it), inside, far outside the grid.
@@ -83,8 +91,78 @@ TEST(MeshDistance, GridAgreesWithTheAabbTree) {
     ASSERT_NEAR(g.distance_mm, t.distance_mm, kAgreeMm) << "point " << i;
     ASSERT_NEAR(g.signed_distance_mm, t.signed_distance_mm, kAgreeMm) << "point " << i;
   }
-  EXPECT_GT(cad.grid_queries(), 2400u);  // the close queries never reach the tree
-  EXPECT_GT(cad.tree_queries(), 500u);   // and the others exercise the fallback
+  // Every path is exercised: the close queries (2500 + 100) never leave their cell, most of
+  // the 1000 a few mm off are answered by the rings, the far and deep ones by the tree.
+  EXPECT_GT(cad.grid_queries(), 2500u);
+  EXPECT_GT(cad.ring_queries(), 500u);
+  EXPECT_GT(cad.tree_queries(), 200u);
+  EXPECT_TRUE(cad.tree_built());
+}
+
+// Meshes and options that the grid cannot serve within its limits: the grid is not built (or
+// is built coarser), the reason is stated, and every answer still equals the tree's.
+TEST(MeshDistance, GridLimitsFallBackCleanly) {
+  Rng rng(test::seed_from_test_name());
+  constexpr double kAgreeMm = 1e-12;
+  auto agrees_with_tree = [&](const MeshDistance& cad, const Vector3d& lo, const Vector3d& hi) {
+    for (int i = 0; i < 500; ++i) {
+      const Vector3d p = random_in_box(rng, lo, hi);
+      const SurfacePoint g = cad.closest(p), t = cad.closest_by_tree(p);
+      if (std::abs(g.distance_mm - t.distance_mm) > kAgreeMm * std::max(1.0, t.distance_mm))
+        return false;
+    }
+    return true;
+  };
+  const TriangleMesh sphere = make_icosphere_mesh({0, 0, 0}, 10.0, 3);
+  // Too many (cell, triangle) pairs for max_entries: tree only, with the reason.
+  MeshDistanceOptions few_entries;
+  few_entries.max_entries = 100;
+  const MeshDistance tree_only(sphere, few_entries);
+  EXPECT_FALSE(tree_only.summary().grid);
+  EXPECT_NE(tree_only.summary().grid_note.find("max_entries"), std::string::npos)
+      << tree_only.summary().grid_note;
+  EXPECT_EQ(tree_only.summary().grid_entries, 0u);
+  EXPECT_TRUE(agrees_with_tree(tree_only, Vector3d::Constant(-12), Vector3d::Constant(12)));
+  EXPECT_EQ(tree_only.grid_queries() + tree_only.ring_queries(), 0u);
+
+  // A cell of 1e-9 mm over a 20 mm sphere (2e10 cells per axis, beyond int): the cell grows to
+  // fit max_cells instead of overflowing.
+  MeshDistanceOptions tiny_cell;
+  tiny_cell.cell_mm = 1e-9;
+  tiny_cell.max_cells = 1u << 18;
+  const MeshDistance grown(sphere, tiny_cell);
+  EXPECT_TRUE(grown.summary().grid) << grown.summary().grid_note;
+  EXPECT_LE(static_cast<double>(grown.summary().grid_cells.prod()), double{1u << 18});
+  EXPECT_GT(grown.summary().cell_mm, 0.1);
+  EXPECT_TRUE(agrees_with_tree(grown, Vector3d::Constant(-12), Vector3d::Constant(12)));
+
+  // A tilted 1000 mm square with 1 mm cells: cells are walked over the triangles' slab, not
+  // their bounding boxes' volume (10⁹ cells each), so the grid is built at once.
+  TriangleMesh big;
+  big.vertices = {{0, 0, 0}, {1000, 0, 300}, {1000, 1000, 700}, {0, 1000, 400}};
+  big.faces = {{0, 1, 2}, {0, 2, 3}};
+  MeshDistanceOptions fine;
+  fine.cell_mm = 1.0;
+  fine.band_mm = 0.5;
+  fine.max_cells = 1u << 22;
+  const MeshDistance slab(big, fine);
+  EXPECT_TRUE(slab.summary().grid) << slab.summary().grid_note;
+  EXPECT_GT(slab.summary().grid_entries, 0u);
+  EXPECT_LT(slab.summary().grid_entries, std::size_t{1} << 24);
+  EXPECT_TRUE(agrees_with_tree(slab, Vector3d(0, 0, 0), Vector3d(1000, 1000, 700)));
+
+  // Limits of the 32-bit indices are option errors.
+  MeshDistanceOptions too_many;
+  too_many.max_cells = kMaxGridCells + 1;
+  EXPECT_THROW(too_many.validate(), InputError);
+  too_many = {};
+  too_many.max_entries = kMaxGridEntries + 1;
+  EXPECT_THROW(too_many.validate(), InputError);
+  // Coordinates whose edge lengths overflow double: no usable triangle, an error, no crash.
+  TriangleMesh huge;
+  huge.vertices = {{-1e300, 0, 0}, {1e300, 0, 0}, {0, 1e300, 0}};
+  huge.faces = {{0, 1, 2}};
+  EXPECT_THROW((void)MeshDistance(huge), InputError);
 }
 
 // Sign at faces, edges and corners of a box: + exactly where the point is outside the box
