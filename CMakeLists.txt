@@ -45,6 +45,7 @@ add_subdirectory(lib/triangulate)
 add_subdirectory(lib/calib)
 add_subdirectory(acquire)
 add_subdirectory(evaluate)
+add_subdirectory(reports)
 add_subdirectory(tools)
 
 if(TRACEMET_BUILD_TESTS)

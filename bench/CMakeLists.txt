@@ -25,6 +25,17 @@ target_link_libraries(bench_step_evaluation PRIVATE tracemet_sim tracemet_triang
 add_custom_target(bench DEPENDS bench_stripe bench_calibrate bench_point_uncertainty
   bench_step_evaluation)
 
+# Report generation of a 10⁶-point scan against its reconstruction (bench/README.md
+# "bench_report"); runs the tracemet program of this build tree to make its inputs.
+add_executable(bench_report bench_report.cpp)
+target_include_directories(bench_report PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(bench_report PRIVATE TRACEMET_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  TRACEMET_BINARY_DIR="${PROJECT_BINARY_DIR}")
+target_link_libraries(bench_report PRIVATE tracemet_reports tracemet_triangulate
+  benchmark::benchmark)
+add_dependencies(bench_report tracemet)
+add_dependencies(bench bench_report)
+
 # Minimum-zone flatness against CGAL::Width_3 (bench/README.md "bench_flatness").
 add_executable(bench_flatness bench_flatness.cpp)
 target_link_libraries(bench_flatness PRIVATE tracemet_evaluate benchmark::benchmark)

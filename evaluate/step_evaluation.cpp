@@ -190,6 +190,7 @@ StepEvaluation evaluate_steps(const PointCloud& cloud, const ArtefactCertificate
     level.points_in_level = seg.level_points[j].size();
     const auto [smin, smax] = level_extent_along(pts, seg.level_points[j], seg.axis);
     level.width_mm = smax - smin;
+    level.axis_start_mm = smin;
     level.edge_band_mm = options.edge_band_fraction * level.width_mm;
     for (const std::size_t i : seg.level_points[j]) {
       const double s = seg.axis.dot(pts[i]);
@@ -499,6 +500,7 @@ Json to_json(const StepEvaluation& ev) {
                       {"points_down_weighted", l.fit.down_weighted},
                       {"points_rejected", l.fit.rejected},
                       {"width_mm", l.width_mm},
+                      {"axis_start_mm", l.axis_start_mm},
                       {"edge_band_mm", l.edge_band_mm},
                       {"offset_mm", l.fit.offset_mm},
                       {"centroid_mm", to_json(l.fit.centroid)},

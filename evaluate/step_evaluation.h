@@ -101,6 +101,8 @@ struct EvaluatedLevel {
   std::size_t points_in_level = 0;  // found by the segmentation
   std::size_t points_used = 0;      // in the central part (fitted)
   double width_mm = 0.0;            // extent along the step axis in the data
+  double axis_start_mm = 0.0;       // start of that extent: min of axis·p, the segmentation axis
+                                    // (step_axis before its projection into the planes)
   double edge_band_mm = 0.0;        // excluded at each end
   ParallelPlaneLevel fit;           // offset, weights summary, residual RMS / PV, σ̂
   double residual_variance_mm2 = 0.0;  // s_j² (weighted mean square residual, Type A)

@@ -13,9 +13,12 @@ PACKAGES=(
   libcgal-dev            # AABB trees (mesh ray casting, closest points), exact flatness
   libpcl-dev             # the PCL ICP baseline of bench/bench_align (bench only)
   nlohmann-json3-dev     # JSON
+  libssl-dev             # SHA-256 of every frame and input (libcrypto)
   libtbb-dev             # parallel frames
   libgtest-dev libgmock-dev
   libbenchmark-dev
+  python3-jsonschema     # the report's JSON Schema check in tests/reports (Debian /usr/bin/python3)
+  chromium               # the report's PDF and the browser test (tests/reports, label browser)
 )
 
 missing=()

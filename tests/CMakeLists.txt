@@ -28,7 +28,7 @@ function(tracemet_add_test module name)
     ENVIRONMENT "TRACEMET_SOURCE_DIR=${PROJECT_SOURCE_DIR};TRACEMET_BINARY_DIR=${PROJECT_BINARY_DIR}")
 endfunction()
 
-foreach(module core uncertainty geometry camera io stripe triangulate calib sim evaluate tools)
+foreach(module core uncertainty geometry camera io stripe triangulate calib sim evaluate reports tools)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

@@ -15,5 +15,7 @@ int run_calibrate(const std::vector<std::string>& args);
 int run_budget(const std::vector<std::string>& args);
 int run_evaluate(const std::vector<std::string>& args);
 int run_align(const std::vector<std::string>& args);
+int run_report(const std::vector<std::string>& args);
+int run_scan(const std::vector<std::string>& args);
 
 }  // namespace tracemet::cli

@@ -74,6 +74,20 @@ const std::vector<Command>& commands() {
                 "      statistics per region (one per CAD file), histogram and colour map; with\n"
                 "      --tolerance-mm the ISO 14253-1 verdict (exit code 1 unless pass)",
        tracemet::cli::run_align},
+      {"report", "report RESULT.json... --out DIR [--part ID] [--operator NAME] [--station NAME]\n"
+                 "      [--notes TEXT] [--pdf auto|on|off]\n"
+                 "      the per-scan report of evaluation results: report.json (schema\n"
+                 "      tracemet.report/1), a self-contained report.html and, with Chromium,\n"
+                 "      report.pdf; every input traced by its SHA-256 (exit code 1 unless the\n"
+                 "      overall verdict is pass or not evaluated)",
+       tracemet::cli::run_report},
+      {"scan", "scan SCAN_DIR --calib CALIB.json [--artefact CERT.json] [--cad MESH[,MESH...]]\n"
+               "      --out DIR [--mpe-um X] [--tolerance-mm T] [--temperature C --u-temperature K]\n"
+               "      [--extractor E] [--mc-trials N] [--part ID] [--operator NAME]\n"
+               "      [--station NAME] [--notes TEXT] [--pdf auto|on|off] [--threads N]\n"
+               "      one shot: reconstruct, evaluate against the certificate (step artefact or\n"
+               "      optical flat) and/or align to the CAD, and report, into the new DIR",
+       tracemet::cli::run_scan},
   };
   return table;
 }

@@ -5,7 +5,6 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <ctime>
 #include <limits>
 #include <sstream>
 
@@ -146,15 +145,6 @@ std::string format_number(double x, int precision) {
   os.precision(precision);
   os << x;
   return os.str();
-}
-
-std::string utc_now_iso8601() {
-  const std::time_t now = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  char buffer[32];
-  std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buffer;
 }
 
 std::vector<const TargetDetection*> usable_views(const Target& target,

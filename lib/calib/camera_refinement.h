@@ -38,8 +38,6 @@ namespace tracemet::calib_detail {
 
 // "%.<precision>g" of x, for messages.
 [[nodiscard]] std::string format_number(double x, int precision = 6);
-// The current time as ISO 8601 UTC, e.g. "2025-01-31T12:00:00Z".
-[[nodiscard]] std::string utc_now_iso8601();
 
 // The detections with the target found, in input order, after checking each: point count equal
 // to the target's, finite image points, finite sigma_px > 0, one image size for all, positive.

@@ -11,6 +11,7 @@
 #include "calib/camera_refinement.h"
 #include "calib/tilt_start.h"
 #include "core/error.h"
+#include "core/utc_time.h"
 #include "core/sha256.h"
 
 namespace tracemet {
@@ -99,7 +100,7 @@ CentralCalibrationResult calibrate_central(const Target& target,
   CentralCalibrationResult result;
   result.target = target;
   result.options = options;
-  result.date_utc = calib_detail::utc_now_iso8601();
+  result.date_utc = utc_now_iso8601();
 
   // ---- Views: skip those without the target, check sizes and point counts.
   std::vector<UsedView> views;

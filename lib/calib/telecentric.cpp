@@ -7,6 +7,7 @@
 
 #include "calib/camera_refinement.h"
 #include "core/error.h"
+#include "core/utc_time.h"
 
 namespace tracemet {
 namespace {
@@ -197,7 +198,7 @@ TelecentricCalibrationResult calibrate_telecentric(const Target& target,
   TelecentricCalibrationResult result;
   result.target = target;
   result.options = options;
-  result.date_utc = calib_detail::utc_now_iso8601();
+  result.date_utc = utc_now_iso8601();
 
   // ---- Views: skip those without the target, check sizes and point counts.
   const std::vector<const TargetDetection*> found =

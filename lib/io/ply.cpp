@@ -1,5 +1,6 @@
 #include "io/ply.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -127,5 +128,57 @@ PointCloud parse_ply_cloud(const std::string& bytes, const std::string& name) {
 }
 
 PointCloud read_ply(const std::string& path) { return parse_ply_cloud(read_file(path), path); }
+
+std::vector<Eigen::Vector3d> parse_ply_positions(const std::string& bytes, const std::string& name) {
+  const ply::Header header = ply::parse_header(bytes, name);
+  // Fast path: binary, every element before the vertices and the vertices themselves of
+  // scalars only, so that every record has one size and the positions one offset.
+  bool fixed = header.encoding != ply::Encoding::kAscii;
+  std::size_t offset = header.data_offset;
+  const ply::Element* vertex = nullptr;
+  for (const ply::Element& e : header.elements) {
+    std::size_t record = 0;
+    for (const ply::Property& p : e.properties) {
+      fixed = fixed && !p.is_list;
+      record += static_cast<std::size_t>(ply::scalar_size(p.type));
+    }
+    if (!fixed) break;
+    if (e.name == "vertex") {
+      vertex = &e;
+      break;
+    }
+    offset += e.count * record;  // fits the file: parse_header checked the counts
+  }
+  if (!fixed || !vertex) return parse_ply_cloud(bytes, name).xyz;
+  std::size_t record = 0, at[3] = {0, 0, 0};
+  ply::ScalarType type[3] = {};
+  int found = 0;
+  for (const ply::Property& p : vertex->properties) {
+    for (int c = 0; c < 3; ++c)
+      if (p.name == std::string(1, static_cast<char>('x' + c))) {
+        at[c] = record;
+        type[c] = p.type;
+        ++found;
+      }
+    record += static_cast<std::size_t>(ply::scalar_size(p.type));
+  }
+  if (found != 3) throw InputError(name + ": vertex element lacks x, y, z");
+  if (vertex->count > (bytes.size() - offset) / std::max<std::size_t>(record, 1))
+    throw InputError(name + ": file is truncated (the vertex records need " +
+                     std::to_string(vertex->count * record) + " bytes)");
+  std::vector<Eigen::Vector3d> xyz(vertex->count);
+  const char* data = bytes.data() + offset;
+  for (std::size_t i = 0; i < vertex->count; ++i, data += record) {
+    for (int c = 0; c < 3; ++c) xyz[i][c] = ply::decode_scalar(data + at[c], type[c], header.encoding);
+    if (!xyz[i].allFinite())
+      throw InputError(name + ": byte offset " + std::to_string(data - bytes.data()) + ": vertex " +
+                       std::to_string(i) + ": non-finite coordinate");
+  }
+  return xyz;
+}
+
+std::vector<Eigen::Vector3d> read_ply_positions(const std::string& path) {
+  return parse_ply_positions(read_file(path), path);
+}
 
 }  // namespace tracemet

@@ -32,5 +32,12 @@ void write_ply(const std::string& path, const PointCloud& cloud,
 [[nodiscard]] PointCloud parse_ply_cloud(const std::string& bytes, const std::string& name);
 // parse_ply_cloud of the file; IoError if it cannot be read.
 [[nodiscard]] PointCloud read_ply(const std::string& path);
+// Only the vertex positions (x, y, z), for figures and other readers that need no more: binary
+// files of fixed-size records are read at the three properties' offsets (~20x faster than
+// parse_ply_cloud on a reconstructed cloud with covariances); other files go through
+// parse_ply_cloud. Same errors for the positions (non-finite, truncated, no vertex element).
+[[nodiscard]] std::vector<Eigen::Vector3d> parse_ply_positions(const std::string& bytes,
+                                                               const std::string& name);
+[[nodiscard]] std::vector<Eigen::Vector3d> read_ply_positions(const std::string& path);
 
 }  // namespace tracemet

@@ -175,7 +175,8 @@ std::string DataReader::record_context() const {
   const std::string place = encoding_ == Encoding::kAscii
                                 ? "line " + std::to_string(record_line_)
                                 : "byte offset " + std::to_string(record_offset_);
-  return name_ + ": " + place + ": " + record_element_ + " " + std::to_string(record_index_);
+  return name_ + ": " + place + ": " + (record_element_ ? *record_element_ : std::string()) + " " +
+         std::to_string(record_index_);
 }
 
 void DataReader::fail(const std::string& what) const {
@@ -206,6 +207,14 @@ double DataReader::read_value(ScalarType type) {
          " bytes left, the record needs more)");
   const char* p = bytes_.data() + pos_;
   pos_ += n;
+  return decode(p, type);
+}
+
+double DataReader::decode(const char* p, ScalarType type) const {
+  return decode_scalar(p, type, encoding_);
+}
+
+double decode_scalar(const char* p, ScalarType type, Encoding encoding_) {
   switch (type) {
     case ScalarType::kInt8:
       return load<std::int8_t>(p, encoding_);
@@ -239,8 +248,37 @@ void DataReader::read_record(const Element& element, std::size_t index, std::vec
   }
   record_offset_ = pos_;
   record_line_ = line_;
-  record_element_ = element.name;
+  record_element_ = &element.name;
   record_index_ = index;
+  if (!ascii) {
+    // Records of scalars only have one size: one bounds check for the whole record.
+    if (&element != fixed_element_) {
+      fixed_element_ = &element;
+      fixed_record_bytes_ = 0;
+      for (const Property& p : element.properties) {
+        if (p.is_list) {
+          fixed_record_bytes_ = 0;
+          break;
+        }
+        fixed_record_bytes_ += static_cast<std::size_t>(scalar_size(p.type));
+      }
+    }
+    if (fixed_record_bytes_ > 0) {
+      if (fixed_record_bytes_ > bytes_.size() - pos_)
+        fail("file is truncated (" + std::to_string(bytes_.size() - pos_) +
+             " bytes left, the record needs " + std::to_string(fixed_record_bytes_) + ")");
+      values.resize(element.properties.size());
+      list_items.clear();
+      const char* p = bytes_.data() + pos_;
+      for (std::size_t k = 0; k < element.properties.size(); ++k) {
+        const ScalarType type = element.properties[k].type;
+        values[k] = decode(p, type);
+        p += scalar_size(type);
+      }
+      pos_ += fixed_record_bytes_;
+      return;
+    }
+  }
   if (ascii && pos_ >= bytes_.size() && !element.properties.empty())
     fail("file ends before this record (truncated?)");
   values.resize(element.properties.size());

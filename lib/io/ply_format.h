@@ -20,6 +20,8 @@ enum class ScalarType { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat3
 enum class Encoding { kAscii, kBinaryLittleEndian, kBinaryBigEndian };
 
 [[nodiscard]] int scalar_size(ScalarType type);              // bytes in binary files
+// The binary value of `type` at `p` (scalar_size(type) readable bytes) in `encoding` (not ASCII).
+[[nodiscard]] double decode_scalar(const char* p, ScalarType type, Encoding encoding);
 [[nodiscard]] std::string encoding_name(Encoding encoding);  // "ASCII", "binary little-endian", ...
 
 struct Property {
@@ -76,6 +78,7 @@ class DataReader {
 
  private:
   double read_value(ScalarType type);
+  double decode(const char* p, ScalarType type) const;  // no bounds check
   std::string_view next_ascii_token();
   [[noreturn]] void fail(const std::string& what) const;
 
@@ -87,8 +90,12 @@ class DataReader {
   // The record being read, for messages.
   std::size_t record_offset_ = 0;
   int record_line_ = 0;
-  std::string record_element_;
+  const std::string* record_element_ = nullptr;  // the header's element name
   std::size_t record_index_ = 0;
+  // Binary: the element whose records were last read and their size when every property is a
+  // scalar (0: it has lists).
+  const Element* fixed_element_ = nullptr;
+  std::size_t fixed_record_bytes_ = 0;
 };
 
 }  // namespace tracemet::ply

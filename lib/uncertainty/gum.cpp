@@ -120,7 +120,9 @@ GumResult propagate(const Model& model, const InputSet& inputs, const GumOptions
     }
   }
 
-  // Second-order terms (GUM 5.1.2 note).
+  // Second-order terms (GUM 5.1.2 note). The Hessians are also what tells an input that y does
+  // not depend on from one that first order cannot see (below); computed at most once.
+  std::vector<Eigen::MatrixXd> hessians;
   Eigen::VectorXd second_order = Eigen::VectorXd::Zero(m);
   if (options.second_order_terms) {
     for (int i = 0; i < n; ++i)
@@ -137,7 +139,7 @@ GumResult propagate(const Model& model, const InputSet& inputs, const GumOptions
         r.summary.warnings.push_back("second-order terms assume normal inputs; '" +
                                      r.input_names[i] + "' is " + to_string(kind));
     }
-    const auto hessians = model.hessians_automatic(x);
+    hessians = model.hessians_automatic(x);
     const auto thirds = third_derivatives(model, x, u);
     for (int k = 0; k < m; ++k) {
       double s = 0.0;
@@ -184,6 +186,17 @@ GumResult propagate(const Model& model, const InputSet& inputs, const GumOptions
       e.variance_share = var1 > 0.0 ? e.contribution * e.contribution / var1 : 0.0;
       e.negligible_first_order =
           u(i) > 0.0 && std::abs(e.contribution) <= options.negligible_contribution_ratio * uc1;
+      // An exactly zero sensitivity whose Hessian row is exactly zero too is an input that y does
+      // not depend on (another output's input, e.g. the other steps of a step master): nothing
+      // is hidden from first order there, so it is not flagged. A zero c_i with a non-zero
+      // second derivative is the GUM H.1 case the flag exists for.
+      if (e.negligible_first_order && e.sensitivity == 0.0) {
+        if (hessians.empty()) hessians = model.hessians_automatic(x);
+        if ((hessians[k].row(i).array() == 0.0).all()) {
+          e.negligible_first_order = false;
+          e.independent = true;
+        }
+      }
       if (e.negligible_first_order) b.negligible_inputs.push_back(q.name);
       b.entries.push_back(e);
     }

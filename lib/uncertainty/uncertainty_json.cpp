@@ -98,7 +98,8 @@ Json to_json(const GumResult& result) {
                          {"sensitivity", e.sensitivity},
                          {"contribution", e.contribution},
                          {"variance_share", e.variance_share},
-                         {"negligible_first_order", e.negligible_first_order}});
+                         {"negligible_first_order", e.negligible_first_order},
+                         {"independent", e.independent}});
     Json cross = Json::array();
     for (const CrossTerm& c : b.cross_terms)
       cross.push_back({{"input_a", c.input_a},

@@ -1,6 +1,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <filesystem>
 #include <fstream>
 
@@ -188,6 +190,41 @@ TEST(Ply, TruncatedBinaryIsAnError) {
     FAIL();
   } catch (const InputError& e) {
     EXPECT_THAT(e.what(), HasSubstr("truncated"));
+  }
+}
+
+// The positions-only reader agrees with the full reader bit for bit (binary with covariances,
+// ASCII fallback) and keeps its errors.
+TEST(Ply, PositionsOnlyReaderMatchesTheFullReader) {
+  PointCloud c;
+  for (int i = 0; i < 30; ++i) {
+    c.xyz.emplace_back(0.1 * i, -1.0 / (i + 1), 1e-6 * i * i);
+    c.frame.push_back(i);
+    c.u.push_back(1.0f * i);
+    c.v.push_back(2.0f);
+    c.sigma_px.push_back(0.02f);
+    c.covariance_mm2.push_back(pack_covariance(1e-7 * Eigen::Matrix3d::Identity()));
+  }
+  const auto dir = test::scratch_dir();
+  const std::string bytes = encode_ply(c);
+  EXPECT_EQ(parse_ply_positions(bytes, "c.ply"), c.xyz);
+  const std::string ascii =
+      "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+      "property float z\nend_header\n1 2 3\n-1 0.5 2\n";
+  EXPECT_EQ(parse_ply_positions(ascii, "a.ply"), parse_ply_cloud(ascii, "a.ply").xyz);
+  try {
+    (void)parse_ply_positions(bytes.substr(0, bytes.size() - 5), "t.ply");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("truncated"));
+  }
+  PointCloud bad = c;
+  bad.xyz[4].y() = std::numeric_limits<double>::quiet_NaN();
+  try {
+    (void)parse_ply_positions(encode_ply(bad), "n.ply");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("vertex 4"));
   }
 }
 

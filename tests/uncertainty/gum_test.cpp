@@ -291,8 +291,14 @@ TEST(GumOptionsTest, CentralDifferencesCrossCheckAgreesWithAutomatic) {
   EXPECT_TRUE(r.summary.jacobian_cross_checked);
   EXPECT_LT(r.summary.jacobian_max_difference, options.jacobian_cross_check_tolerance);
   EXPECT_THAT(r.summary.warnings, ::testing::Not(::testing::Contains(HasSubstr("Jacobians"))));
-  // b depends on x0, x5, x9 only: the other seven inputs are flagged for it.
-  EXPECT_EQ(r.budgets[1].negligible_inputs.size(), 7u);
+  // b depends on x0, x5, x9 only: the other seven inputs are listed as independent (zero
+  // gradient and Hessian row), not flagged as hidden from first order.
+  EXPECT_TRUE(r.budgets[1].negligible_inputs.empty());
+  int independent = 0;
+  for (const BudgetEntry& e : r.budgets[1].entries) independent += e.independent ? 1 : 0;
+  EXPECT_EQ(independent, 7);
+  EXPECT_FALSE(r.budgets[1].entries[0].independent);  // x0
+  EXPECT_THAT(r.summary.warnings, ::testing::Not(::testing::Contains(HasSubstr("sensitivity"))));
 }
 
 // --- Degrees of freedom and coverage factors -----------------------------------------------------

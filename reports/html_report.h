@@ -1,0 +1,28 @@
+// The report for people: one self-contained HTML file (no network access, no scripts, no
+// external fonts or images: a Content-Security-Policy of default-src 'none' makes the browser
+// refuse any request), with the overall verdict, the results with U and verdicts, inline SVG
+// figures (step profile, budget bars, deviation histogram), embedded PNGs (depth map, deviation
+// map), calibration, provenance and warnings, and print CSS for A4 (the PDF).
+//
+// Every string that comes from the user or from files (part name, operator, notes, file
+// names, warnings) is escaped. Element ids that tests and readers rely on: overall-verdict,
+// steps-table, step-row-<name>, fig-step-profile, fig-depth-map, fig-budget-<n>,
+// fig-deviation-histogram, fig-deviation-map, provenance, warnings.
+//
+// Failure modes: std::out_of_range / type errors only for a report that build_report did not
+// make (the renderer trusts the report model); call it with build_report's output.
+#pragma once
+
+#include <string>
+
+#include "core/json_reader.h"
+#include "reports/figures.h"
+
+namespace tracemet::reports {
+
+[[nodiscard]] std::string render_html(const Json& report, const ReportFigures& figures);
+
+// Base64 (RFC 4648, with padding), for data: URIs.
+[[nodiscard]] std::string base64(const std::string& bytes);
+
+}  // namespace tracemet::reports

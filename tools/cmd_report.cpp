@@ -1,0 +1,231 @@
+// tracemet report: the per-scan report of evaluation results (reports/report_model.h,
+// reports/html_report.h, reports/pdf_render.h).
+//   report RESULT.json... --out DIR [--part ID] [--operator NAME] [--station NAME]
+//       [--notes TEXT] [--pdf auto|on|off]
+// tracemet scan: reconstruct → evaluate → report in one run, into a new directory.
+//   scan SCAN_DIR --calib CALIB.json [--artefact CERT.json] [--cad MESH[,MESH...]] --out DIR
+//       [--mpe-um X] [--tolerance-mm T] [--temperature C --u-temperature K] [--extractor E]
+//       [--mc-trials N] [--part ID] [--operator NAME] [--station NAME] [--notes TEXT]
+//       [--pdf auto|on|off] [--threads N]
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <optional>
+
+#include "core/error.h"
+#include "core/file_util.h"
+#include "core/json_reader.h"
+#include "core/utc_time.h"
+#include "evaluate/artefact_certificate.h"
+#include "reports/figures.h"
+#include "reports/html_report.h"
+#include "reports/pdf_render.h"
+#include "reports/report_model.h"
+#include "tools/cli_args.h"
+#include "tools/commands.h"
+
+namespace tracemet::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+enum class PdfMode { kAuto, kOn, kOff };
+
+PdfMode parse_pdf_mode(const std::string& cmd, const std::optional<std::string>& v) {
+  if (!v || *v == "auto") return PdfMode::kAuto;
+  if (*v == "on") return PdfMode::kOn;
+  if (*v == "off") return PdfMode::kOff;
+  throw UsageError(cmd + ": --pdf expects auto, on or off, got '" + *v + "'");
+}
+
+reports::ReportContext context_from(const ParsedArgs& a, const std::string& cmd,
+                                    const std::vector<std::string>& args) {
+  reports::ReportContext c;
+  c.part_id = a.get("--part").value_or("");
+  c.operator_name = a.get("--operator").value_or("");
+  c.station = a.get("--station").value_or("");
+  c.notes = a.get("--notes").value_or("");
+  c.command_line = {"tracemet", cmd};
+  c.command_line.insert(c.command_line.end(), args.begin(), args.end());
+  c.report_time_utc = utc_now_iso8601();
+  return c;
+}
+
+// Writes report.json and report.html into `dir` (both or neither), then the PDF if asked for
+// or possible. Returns the exit code of the verdict: 0 for pass / not evaluated, 1 otherwise.
+// `shown_dir` is where the files will be for the user (tracemet scan writes into its staging
+// directory).
+int write_report(const std::vector<std::string>& results, const reports::ReportContext& context,
+                 const fs::path& dir, PdfMode pdf, const fs::path& shown_dir) {
+  const Json report = reports::build_report(results, context);
+  const reports::ReportFigures figures = reports::make_figures(report);
+  const std::string html = reports::render_html(report, figures);
+  const fs::path json_path = dir / "report.json", html_path = dir / "report.html";
+  write_files_atomic({{json_path.string(), dump_json(report)}, {html_path.string(), html}});
+  std::printf("report: %s\n        %s\n", (shown_dir / "report.json").string().c_str(),
+              (shown_dir / "report.html").string().c_str());
+  if (pdf != PdfMode::kOff) {
+    const std::string chromium = reports::find_chromium();
+    if (chromium.empty()) {
+      if (pdf == PdfMode::kOn)
+        throw IoError("report: --pdf on, but no Chromium was found (install the package "
+                      "'chromium' or set TRACEMET_CHROMIUM); report.json and report.html are "
+                      "written");
+      std::fprintf(stderr, "note: no PDF: Chromium is not installed (package 'chromium', or "
+                           "set TRACEMET_CHROMIUM)\n");
+    } else {
+      const fs::path pdf_path = dir / "report.pdf";
+      reports::render_pdf(html_path.string(), pdf_path.string(), {chromium});
+      std::printf("        %s\n", (shown_dir / "report.pdf").string().c_str());
+    }
+  }
+  const std::string verdict = reports::overall_verdict(report);
+  std::printf("overall verdict: %s\n", verdict.c_str());
+  return verdict == "pass" || verdict == "not_evaluated" ? 0 : 1;
+}
+
+// Runs with the working directory set to `dir` and restores it (tracemet scan writes its
+// intermediate files under names relative to its output directory, so that the results and
+// the report do not depend on where that directory is).
+class WorkingDirectory {
+ public:
+  explicit WorkingDirectory(const fs::path& dir) : previous_(fs::current_path()) {
+    fs::current_path(dir);
+  }
+  ~WorkingDirectory() {
+    std::error_code ec;
+    fs::current_path(previous_, ec);
+  }
+  WorkingDirectory(const WorkingDirectory&) = delete;
+  WorkingDirectory& operator=(const WorkingDirectory&) = delete;
+
+ private:
+  fs::path previous_;
+};
+
+std::string absolute(const std::string& p) { return fs::absolute(p).lexically_normal().string(); }
+
+}  // namespace
+
+int run_report(const std::vector<std::string>& args) {
+  const std::string cmd = "report";
+  const ParsedArgs a = parse_args(cmd, args,
+                                  {"--out", "--part", "--operator", "--station", "--notes", "--pdf"});
+  if (a.positional.empty()) throw UsageError(cmd + ": expected one or more RESULT.json files");
+  const fs::path dir = a.require(cmd, "--out");
+  const PdfMode pdf = parse_pdf_mode(cmd, a.get("--pdf"));
+  for (const auto& r : a.positional)
+    for (const char* name : {"report.json", "report.html", "report.pdf"})
+      check_output_path(cmd, (dir / name).string(), {r});
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw IoError(cmd + ": cannot create " + dir.string() + ": " + ec.message());
+  return write_report(a.positional, context_from(a, cmd, args), dir, pdf, dir);
+}
+
+int run_scan(const std::vector<std::string>& args) {
+  const std::string cmd = "scan";
+  const ParsedArgs a = parse_args(
+      cmd, args,
+      {"--calib", "--artefact", "--cad", "--out", "--mpe-um", "--tolerance-mm", "--temperature",
+       "--u-temperature", "--extractor", "--mc-trials", "--part", "--operator", "--station",
+       "--notes", "--pdf", "--threads"});
+  if (a.positional.size() != 1)
+    throw UsageError(cmd + ": expected one SCAN_DIR argument, got " +
+                     std::to_string(a.positional.size()));
+  const std::string scan_dir = absolute(a.positional[0]);
+  const std::string calib = absolute(a.require(cmd, "--calib"));
+  const std::string out = a.require(cmd, "--out");
+  const std::optional<std::string> cert = a.get("--artefact");
+  const std::optional<std::string> cad = a.get("--cad");
+  const PdfMode pdf = parse_pdf_mode(cmd, a.get("--pdf"));
+  if (!cert && !cad)
+    throw UsageError(cmd + ": nothing to evaluate: give --artefact CERT.json and/or --cad MESH");
+  if (a.get("--mpe-um") && !cert) throw UsageError(cmd + ": --mpe-um needs --artefact");
+  if (a.get("--tolerance-mm") && !cad) throw UsageError(cmd + ": --tolerance-mm needs --cad");
+  if (a.get("--temperature").has_value() != a.get("--u-temperature").has_value())
+    throw UsageError(cmd + ": --temperature and --u-temperature go together");
+  check_output_path(cmd, out, {calib}, {scan_dir});
+  std::optional<ArtefactCertificate> certificate;
+  if (cert) certificate = read_artefact_certificate(*cert);  // errors before anything runs
+  std::string cad_abs;
+  if (cad) {
+    std::string list;
+    std::size_t start = 0;
+    while (true) {
+      const std::size_t comma = cad->find(',', start);
+      list += (list.empty() ? "" : ",") + absolute(cad->substr(start, comma - start));
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+    cad_abs = list;
+  }
+
+  // Everything is made in a staging directory that becomes `out` only when the report is
+  // written: a failure at any step leaves nothing behind.
+  StagedDirectory staged{fs::path(out)};
+  reports::ReportContext context = context_from(a, cmd, args);
+  std::vector<std::string> results;
+  int worst_step_code = 0;
+  {
+    const WorkingDirectory in_staging(staged.path());
+    // Runs one subcommand in-process; `command` is its name on the tracemet command line.
+    auto step = [&](const std::string& command, const std::vector<std::string>& step_args,
+                    int (*run)(const std::vector<std::string>&)) {
+      Json arguments = Json::array({"tracemet"});
+      std::string shown = "tracemet";
+      for (const auto& s : step_args) {
+        arguments.push_back(s);
+        shown += " " + s;
+      }
+      std::printf("== %s\n", shown.c_str());
+      std::fflush(stdout);
+      const std::vector<std::string> rest(step_args.begin() + 1, step_args.end());
+      const int code = run(rest);
+      context.pipeline.push_back({{"step", command}, {"arguments", arguments}, {"exit_code", code}});
+      worst_step_code = std::max(worst_step_code, code);
+    };
+    std::vector<std::string> rec = {"reconstruct", scan_dir, "--calib", calib, "--out", "cloud.ply"};
+    if (auto e = a.get("--extractor")) rec.insert(rec.end(), {"--extractor", *e});
+    if (auto t = a.get("--threads")) rec.insert(rec.end(), {"--threads", *t});
+    step("reconstruct", rec, run_reconstruct);
+    if (certificate) {
+      if (certificate->is_step_artefact()) {
+        std::vector<std::string> ev = {"evaluate", "step", "cloud.ply", "--artefact",
+                                       absolute(*cert), "--calib", calib, "--out", "steps.json"};
+        if (auto m = a.get("--mpe-um")) ev.insert(ev.end(), {"--mpe-um", *m});
+        if (auto t = a.get("--temperature"))
+          ev.insert(ev.end(), {"--temperature", *t, "--u-temperature", *a.get("--u-temperature")});
+        step("evaluate step", ev, run_evaluate);
+        results.push_back("steps.json");
+      } else if (certificate->type == ArtefactType::kOpticalFlat) {
+        std::vector<std::string> ev = {"evaluate", "flatness", "cloud.ply", "--out", "flatness.json"};
+        if (auto n = a.get("--mc-trials")) ev.insert(ev.end(), {"--mc-trials", *n});
+        step("evaluate flatness", ev, run_evaluate);
+        results.push_back("flatness.json");
+      } else {
+        throw InputError(*cert + ": type '" + to_string(certificate->type) +
+                         "': tracemet scan evaluates step artefacts and optical flats (spheres "
+                         "and ball bars: not yet)");
+      }
+    }
+    if (cad) {
+      std::vector<std::string> al = {"align", "cloud.ply", "--cad", cad_abs, "--out",
+                                     "alignment.json", "--deviation-map", "deviation_map.png"};
+      if (auto t = a.get("--tolerance-mm")) al.insert(al.end(), {"--tolerance-mm", *t});
+      if (auto t = a.get("--threads")) al.insert(al.end(), {"--threads", *t});
+      step("align", al, run_align);
+      results.push_back("alignment.json");
+    }
+    std::printf("== report\n");
+    const int code = write_report(results, context, fs::path("."), pdf, fs::path(out));
+    worst_step_code = std::max(worst_step_code, code);
+  }
+  staged.commit();
+  std::printf("outputs in %s\n", out.c_str());
+  return worst_step_code;
+}
+
+}  // namespace tracemet::cli
