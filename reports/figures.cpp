@@ -59,6 +59,7 @@ std::string step_profile(const Json& steps, const std::vector<Eigen::Vector3d>& 
   }
   std::vector<SvgSeries> series;
   for (const auto& l : steps["levels"]) {
+    if (!l["axis_start_mm"].is_number()) continue;  // a result from before the extent was kept
     const double s0 = l["axis_start_mm"].get<double>(), w = l["width_mm"].get<double>();
     const double band = l["edge_band_mm"].get<double>();
     const double h = 1e3 * (l["offset_mm"].get<double>() - ref_offset);
@@ -90,7 +91,10 @@ DepthMap depth_map(const std::vector<Eigen::Vector3d>& xyz, Eigen::Vector3d up,
   DepthMap map;
   map.cloud = cloud;
   if (xyz.size() < 10) return map;
-  if (up.norm() == 0.0) {
+  // A missing or degenerate orientation (zero, non-finite, step axis along up): the LS plane.
+  const bool oriented = up.allFinite() && axis.allFinite() && up.norm() > 0.5 &&
+                        (axis - axis.dot(up.normalized()) * up.normalized()).norm() > 1e-3;
+  if (!oriented) {
     // No step result: the least-squares plane of the points.
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     for (const auto& p : xyz) mean += p;
@@ -116,11 +120,19 @@ DepthMap depth_map(const std::vector<Eigen::Vector3d>& xyz, Eigen::Vector3d up,
     b1 = std::max(b1, across.dot(p));
     heights.push_back(1e3 * (up.dot(p) - ref_offset));
   }
-  const double area = std::max((a1 - a0) * (b1 - b0), 1e-12);
   // About three points per cell: few empty cells inside the data, holes (occlusion) still show.
-  const double cell = std::sqrt(3.0 * area / static_cast<double>(xyz.size()));
-  const int cols = std::clamp(static_cast<int>(std::ceil((a1 - a0) / cell)), 1, 4000);
-  const int rows = std::clamp(static_cast<int>(std::ceil((b1 - b0) / cell)), 1, 4000);
+  // The cell is at least 1/4000 of the larger extent (a nearly collinear cloud stays bounded).
+  const double extent = std::max({a1 - a0, b1 - b0, 1e-9});
+  const double area = std::max((a1 - a0) * (b1 - b0), 0.0);
+  const double cell =
+      std::max(std::sqrt(3.0 * area / static_cast<double>(xyz.size())), extent / 4000.0);
+  const auto cells = [&](double length) {
+    return static_cast<int>(std::clamp(std::ceil(length / cell), 1.0, 4000.0));
+  };
+  const int cols = cells(a1 - a0), rows = cells(b1 - b0);
+  const auto bin = [](double t, int n) {
+    return static_cast<int>(std::clamp(std::floor(t), 0.0, static_cast<double>(n - 1)));
+  };
   std::vector<double> sorted = heights;
   const auto q = [&](double f) {
     const std::size_t k = static_cast<std::size_t>(f * static_cast<double>(sorted.size() - 1));
@@ -132,8 +144,8 @@ DepthMap depth_map(const std::vector<Eigen::Vector3d>& xyz, Eigen::Vector3d up,
   if (!(map.hi_um > map.lo_um)) map.hi_um = map.lo_um + 1e-3;
   cv::Mat sum(rows, cols, CV_64F, cv::Scalar(0)), count(rows, cols, CV_32S, cv::Scalar(0));
   for (std::size_t i = 0; i < xyz.size(); ++i) {
-    const int c = std::min(cols - 1, static_cast<int>((axis.dot(xyz[i]) - a0) / cell));
-    const int r = std::min(rows - 1, static_cast<int>((b1 - across.dot(xyz[i])) / cell));
+    const int c = bin((axis.dot(xyz[i]) - a0) / cell, cols);
+    const int r = bin((b1 - across.dot(xyz[i])) / cell, rows);
     sum.at<double>(r, c) += heights[i];
     count.at<int>(r, c) += 1;
   }

@@ -37,17 +37,19 @@ namespace {
 
 std::string h(const std::string& s) { return escape_xml(s); }
 
+// Any JSON value as HTML-escaped text (strings, numbers, null as "—", objects as JSON).
 std::string text(const Json& j) {
-  if (j.is_string()) return j.get<std::string>();
+  if (j.is_string()) return h(j.get<std::string>());
   if (j.is_null()) return "—";
   if (j.is_boolean()) return j.get<bool>() ? "yes" : "no";
+  if (j.is_number_unsigned()) return std::to_string(j.get<unsigned long long>());
   if (j.is_number_integer()) return std::to_string(j.get<long long>());
   if (j.is_number()) {
     const double x = j.get<double>();
     if (x == std::round(x) && std::abs(x) < 1e15) return std::to_string(static_cast<long long>(x));
     return format_number(x, 6);
   }
-  return j.dump();
+  return h(j.dump());
 }
 
 // mm → µm with a fixed number of decimals.
@@ -111,14 +113,14 @@ void summary_block(std::ostringstream& s, const Json& r) {
     << "data-verdict=\"" << h(overall) << "\">"
     << "<span class=\"badge big verdict-" << h(overall) << "\">"
     << h(overall == "not_evaluated" ? "not evaluated" : overall) << "</span></div><table>"
-    << "<tr><td>Part</td><td><b id=\"part-id\">" << h(text(id["part_id"])) << "</b></td></tr>"
-    << "<tr><td>Artefact</td><td>" << h(text(id["artefact_id"])) << "</td></tr>"
-    << "<tr><td>Scan id</td><td class=\"hash\">" << h(text(id["scan_id"])) << "</td></tr>"
-    << "<tr><td>Operator</td><td id=\"operator\">" << h(text(id["operator"])) << "</td></tr>"
-    << "<tr><td>Station</td><td>" << h(text(id["station"])) << "</td></tr>"
-    << "<tr><td>Report time (UTC)</td><td>" << h(text(id["report_time_utc"])) << "</td></tr>"
-    << "<tr><td>Software</td><td>tracemet " << h(text(sw["version"])) << ", commit "
-    << h(text(sw["git_commit"])) << (sw["git_dirty"].get<bool>() ? " (modified)" : "")
+    << "<tr><td>Part</td><td><b id=\"part-id\">" << text(id["part_id"]) << "</b></td></tr>"
+    << "<tr><td>Artefact</td><td>" << text(id["artefact_id"]) << "</td></tr>"
+    << "<tr><td>Scan id</td><td class=\"hash\">" << text(id["scan_id"]) << "</td></tr>"
+    << "<tr><td>Operator</td><td id=\"operator\">" << text(id["operator"]) << "</td></tr>"
+    << "<tr><td>Station</td><td>" << text(id["station"]) << "</td></tr>"
+    << "<tr><td>Report time (UTC)</td><td>" << text(id["report_time_utc"]) << "</td></tr>"
+    << "<tr><td>Software</td><td>tracemet " << text(sw["version"]) << ", commit "
+    << text(sw["git_commit"]) << (sw["git_dirty"].get<bool>() ? " (modified)" : "")
     << "</td></tr><tr><td>Verdict</td><td>" << h(r["verdicts"]["overall"]["reason"].get<std::string>())
     << "</td></tr></table></section>";
   if (!id["notes"].get<std::string>().empty())
@@ -126,10 +128,10 @@ void summary_block(std::ostringstream& s, const Json& r) {
 }
 
 void steps_section(std::ostringstream& s, const Json& st, const ReportFigures& f) {
-  s << "<h3>Step heights</h3><p>Artefact " << h(text(st["artefact_id"])) << ", certificate "
-    << h(text(st["certificate_number"])) << ", reference level " << h(text(st["reference_level"]))
+  s << "<h3>Step heights</h3><p>Artefact " << text(st["artefact_id"]) << ", certificate "
+    << text(st["certificate_number"]) << ", reference level " << text(st["reference_level"])
     << ". MPE " << (st["mpe_mm"].is_null() ? "not given" : um(st["mpe_mm"]) + " µm")
-    << ", decision rule " << h(text(st["decision_rule"])) << ". Values in µm; U at the stated "
+    << ", decision rule " << text(st["decision_rule"]) << ". Values in µm; U at the stated "
     << "coverage probability with k from ν<sub>eff</sub>.</p>";
   s << "<table id=\"steps-table\"><tr><th class=\"l\">step</th><th>certified</th><th>U cert</th>"
     << "<th>measured H</th><th>u(H)</th><th>U(H)</th><th>error E</th><th>U(E)</th><th>k</th>"
@@ -154,7 +156,7 @@ void steps_section(std::ostringstream& s, const Json& st, const ReportFigures& f
   s << "<table><tr><th class=\"l\">level</th><th>points</th><th>used</th><th>down-weighted</th>"
     << "<th>residual RMS (µm)</th><th>residual PV (µm)</th><th>width (mm)</th><th>edge band (mm)</th></tr>";
   for (const auto& l : st["levels"])
-    s << "<tr><td class=\"l\">" << h(text(l["name"])) << (l["reference"].get<bool>() ? " (ref)" : "")
+    s << "<tr><td class=\"l\">" << text(l["name"]) << (l["reference"].get<bool>() ? " (ref)" : "")
       << "</td><td>" << text(l["points_in_level"]) << "</td><td>" << text(l["points_used"])
       << "</td><td>" << text(l["points_down_weighted"]) << "</td><td>" << um(l["residual_rms_mm"])
       << "</td><td>" << um(l["residual_pv_mm"]) << "</td><td>" << fixed(l["width_mm"], 3)
@@ -169,7 +171,7 @@ void steps_section(std::ostringstream& s, const Json& st, const ReportFigures& f
 void quantity_row(std::ostringstream& s, const std::string& label, const Json& q) {
   s << "<tr><td class=\"l\">" << h(label) << "</td><td>" << um(q["value"]) << "</td><td>"
     << um(q["u"]) << "</td><td>" << um(q["U"]) << "</td><td>" << fixed(q["k"], 2) << "</td><td>"
-    << dof_text(q["dof"]) << "</td><td class=\"l\">" << h(text(q["method"])) << "</td></tr>";
+    << dof_text(q["dof"]) << "</td><td class=\"l\">" << text(q["method"]) << "</td></tr>";
 }
 
 void flatness_section(std::ostringstream& s, const Json& fl) {
@@ -181,13 +183,13 @@ void flatness_section(std::ostringstream& s, const Json& fl) {
     quantity_row(s, "least-squares RMS", fl["least_squares_rms"]);
   } else {
     s << "<tr><td class=\"l\">minimum zone</td><td>" << um(fl["minimum_zone_mm"])
-      << "</td><td colspan=\"5\" class=\"l\">" << h(text(fl["uncertainty_status"])) << "</td></tr>";
+      << "</td><td colspan=\"5\" class=\"l\">" << text(fl["uncertainty_status"]) << "</td></tr>";
   }
   s << "</table>";
 }
 
 void deviation_section(std::ostringstream& s, const Json& dv, const ReportFigures& f) {
-  s << "<h3>Deviations from the CAD model</h3><p>" << h(text(dv["sign_convention"])) << "</p>";
+  s << "<h3>Deviations from the CAD model</h3><p>" << text(dv["sign_convention"]) << "</p>";
   s << "<table id=\"deviation-table\"><tr><th class=\"l\">region</th><th>points</th><th>mean</th>"
     << "<th>σ</th><th>RMS</th><th>min ± U</th><th>max ± U</th><th>p5</th><th>p50</th><th>p95</th>"
     << "<th>within tol.</th><th class=\"l\">verdict</th></tr>";
@@ -207,7 +209,7 @@ void deviation_section(std::ostringstream& s, const Json& dv, const ReportFigure
       << "</td></tr>";
   };
   row("all", dv["overall"]);
-  for (const auto& reg : dv["regions"]) row(text(reg.value("name", Json("region"))), reg["statistics"]);
+  for (const auto& reg : dv["regions"]) row(reg["name"].get<std::string>(), reg["statistics"]);
   s << "</table><p class=\"muted\">µm; U of the extremes at k = 2 from the point and pose "
     << "covariances.</p>";
   const Json& hist = dv["histogram"];
@@ -215,10 +217,7 @@ void deviation_section(std::ostringstream& s, const Json& dv, const ReportFigure
     std::vector<double> counts;
     for (const auto& c : hist["counts"]) counts.push_back(c.get<double>());
     std::vector<SvgMarker> markers;
-    const Json& tol = dv["overall"].is_object() && dv["overall"].contains("max_decision") &&
-                              dv["overall"]["max_decision"].is_object()
-                          ? dv["overall"]["max_decision"]["tolerance"]
-                          : Json(nullptr);
+    const Json& tol = dv["overall"]["tolerance_mm"];
     if (tol.is_array() && tol.size() == 2) {
       markers.push_back({1e3 * tol[0].get<double>(), "lower tolerance"});
       markers.push_back({1e3 * tol[1].get<double>(), "upper tolerance"});
@@ -262,12 +261,12 @@ void budgets_section(std::ostringstream& s, const Json& budgets) {
   for (const auto& b : budgets) {
     const std::string q = b["quantity"].get<std::string>();
     s << "<div class=\"budget\" id=\"budget-" << h(id_safe(q)) << "\"><h3>" << h(q) << "</h3><p>"
-      << h(text(b["method"])) << ": u = " << um(b["u"]) << " µm, U = " << um(b["U"]) << " µm"
+      << text(b["method"]) << ": u = " << um(b["u"]) << " µm, U = " << um(b["U"]) << " µm"
       << (b["k"].is_number() ? ", k = " + fixed(b["k"], 3) : std::string())
       << ", ν<sub>eff</sub> = " << dof_text(b["dof"]) << ". Monte Carlo validation: "
-      << h(b["monte_carlo"]["validated"].is_null()
-               ? text(b["monte_carlo"]["status"])
-               : (b["monte_carlo"]["validated"].get<bool>() ? "validated" : "NOT validated"))
+      << (b["monte_carlo"]["validated"].is_null()
+              ? text(b["monte_carlo"]["status"])
+              : std::string(b["monte_carlo"]["validated"].get<bool>() ? "validated" : "NOT validated"))
       << ".</p>";
     if (b["entries"].empty()) {
       s << "<p class=\"muted\">" << h(b.value("note", std::string("no per-input budget"))) << "</p></div>";
@@ -307,9 +306,9 @@ void verdicts_section(std::ostringstream& s, const Json& v) {
   for (const auto& q : v["quantities"])
     s << "<tr><td class=\"l\">" << h(q["quantity"].get<std::string>()) << "</td><td class=\"l\">"
       << verdict_badge(q["verdict"].get<std::string>()) << "</td><td class=\"l\">"
-      << h(text(q["rule"])) << "</td><td>" << zone(q["tolerance_mm"]) << "</td><td>"
+      << text(q["rule"]) << "</td><td>" << zone(q["tolerance_mm"]) << "</td><td>"
       << zone(q.value("acceptance_zone_mm", Json(nullptr))) << "</td><td class=\"l\">"
-      << h(text(q["reason"])) << "</td></tr>";
+      << text(q["reason"]) << "</td></tr>";
   s << "</table>";
 }
 
@@ -319,25 +318,25 @@ void calibration_section(std::ostringstream& s, const Json& p) {
   if (c.is_null()) {
     s << "<p class=\"muted\">No calibration named by the results.</p>";
   } else {
-    s << "<p>Calibration <b>" << h(text(c["id"])) << "</b> (" << h(text(c["kind"])) << "), "
-      << "camera model " << h(text(c["camera_model"])) << ", date " << h(text(c["date"]))
-      << ", file " << h(text(c["file"])) << ".</p><table id=\"calibration-table\"><tr>"
+    s << "<p>Calibration <b>" << text(c["id"]) << "</b> (" << text(c["kind"]) << "), "
+      << "camera model " << text(c["camera_model"]) << ", date " << text(c["date"])
+      << ", file " << text(c["file"]) << ".</p><table id=\"calibration-table\"><tr>"
       << "<th class=\"l\">parameter</th><th>value</th><th>u</th><th class=\"l\">unit</th></tr>";
     for (const auto& q : c["parameters"])
-      s << "<tr><td class=\"l\">" << h(text(q["name"])) << "</td><td>" << text(q["value"])
-        << "</td><td>" << text(q["u"]) << "</td><td class=\"l\">" << h(text(q["unit"]))
+      s << "<tr><td class=\"l\">" << text(q["name"]) << "</td><td>" << text(q["value"])
+        << "</td><td>" << text(q["u"]) << "</td><td class=\"l\">" << text(q["unit"])
         << "</td></tr>";
     s << "</table>";
   }
   const Json& cert = p["certificate"];
   if (!cert.is_null())
-    s << "<p>Artefact certificate <b>" << h(text(cert["certificate_number"])) << "</b> for "
-      << h(text(cert["id"])) << " (" << h(text(cert["type"])) << ", " << h(text(cert["maker"]))
-      << ", serial " << h(text(cert["serial"])) << "), calibrated by "
-      << h(text(cert["calibrating_lab"])) << " on " << h(text(cert["date"])) << ".</p>";
+    s << "<p>Artefact certificate <b>" << text(cert["certificate_number"]) << "</b> for "
+      << text(cert["id"]) << " (" << text(cert["type"]) << ", " << text(cert["maker"])
+      << ", serial " << text(cert["serial"]) << "), calibrated by "
+      << text(cert["calibrating_lab"]) << " on " << text(cert["date"]) << ".</p>";
   const Json& env = p["environment"];
   s << "<p>Environment: temperature " << text(env["temperature_C"]) << " °C (u "
-    << text(env["u_temperature_K"]) << " K; " << h(text(env["source"])) << ").</p>";
+    << text(env["u_temperature_K"]) << " K; " << text(env["source"]) << ").</p>";
 }
 
 void provenance_section(std::ostringstream& s, const Json& p) {
@@ -350,19 +349,19 @@ void provenance_section(std::ostringstream& s, const Json& p) {
     for (const auto& st : p["pipeline"]) {
       std::string args;
       for (const auto& a : st["arguments"]) args += (args.empty() ? "" : " ") + a.get<std::string>();
-      s << "<tr><td class=\"l\">" << h(text(st["step"])) << "</td><td class=\"l\"><code>" << h(args)
+      s << "<tr><td class=\"l\">" << text(st["step"]) << "</td><td class=\"l\"><code>" << h(args)
         << "</code></td><td>" << text(st["exit_code"]) << "</td></tr>";
     }
     s << "</table>";
   }
   const Json& scan = p["scan"];
   if (!scan.is_null())
-    s << "<p>Scan " << h(text(scan["scan_dir"])) << ": " << text(scan["frame_count"])
+    s << "<p>Scan " << text(scan["scan_dir"]) << ": " << text(scan["frame_count"])
       << " frames, " << text(scan["files_checked"]) << " files checked against the manifest, made by "
-      << h(text(scan["created_by"])) << ", sensor " << h(text(scan["sensor"])) << ".</p>";
+      << text(scan["created_by"]) << ", sensor " << text(scan["sensor"]) << ".</p>";
   const Json& rec = p["reconstruction"];
   if (!rec.is_null())
-    s << "<p>Reconstruction: extractor " << h(text(rec["extractor"])) << ", "
+    s << "<p>Reconstruction: extractor " << text(rec["extractor"]) << ", "
       << text(rec["points"]) << " points from " << text(rec["frames"]) << " frames ("
       << text(rec["frames_without_stripe"]) << " without a stripe), median σ "
       << fixed(rec["median_sigma_px"], 4) << " px.</p>";
@@ -374,8 +373,8 @@ void provenance_section(std::ostringstream& s, const Json& p) {
     const std::string role = in["role"].get<std::string>();
     std::ostringstream& out = role == "frame" ? frame_rows : s;
     if (role == "frame") ++frames;
-    out << "<tr><td class=\"l\">" << h(role) << "</td><td class=\"l\">" << h(text(in["file"]))
-        << "</td><td class=\"hash\">" << h(text(in["sha256"])) << "</td></tr>";
+    out << "<tr><td class=\"l\">" << h(role) << "</td><td class=\"l\">" << text(in["file"])
+        << "</td><td class=\"hash\">" << text(in["sha256"]) << "</td></tr>";
   }
   s << "</table>";
   if (frames > 0)
@@ -391,7 +390,7 @@ std::string render_html(const Json& r, const ReportFigures& f) {
   s << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
     << "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; img-src data:; "
     << "style-src 'unsafe-inline'\"><meta name=\"generator\" content=\"tracemet "
-    << h(text(r["provenance"]["software"]["version"])) << "\"><title>tracemet report: "
+    << text(r["provenance"]["software"]["version"]) << "\"><title>tracemet report: "
     << h(part) << "</title><style>" << kStyle << "</style></head><body>";
   s << "<h1>Inspection report</h1><p class=\"muted\">tracemet.report/1 — the numbers are in "
     << "report.json; this page shows them.</p>";
@@ -412,11 +411,11 @@ std::string render_html(const Json& r, const ReportFigures& f) {
   } else {
     s << "<ul class=\"warn\" id=\"warnings\">";
     for (const auto& w : r["warnings"])
-      s << "<li><b>" << h(text(w["source"])) << "</b>: " << h(text(w["message"])) << "</li>";
+      s << "<li><b>" << text(w["source"]) << "</b>: " << text(w["message"]) << "</li>";
     s << "</ul>";
   }
   s << "<p class=\"muted\">Fields that differ between two runs on the same inputs: ";
-  for (const auto& t : r["timestamp_fields"]) s << h(text(t)) << " ";
+  for (const auto& t : r["timestamp_fields"]) s << text(t) << " ";
   s << ".</p></body></html>\n";
   return s.str();
 }

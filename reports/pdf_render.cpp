@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -23,6 +24,22 @@ namespace fs = std::filesystem;
 namespace {
 
 bool executable(const fs::path& p) { return ::access(p.c_str(), X_OK) == 0 && fs::is_regular_file(p); }
+
+// file:// URL of an absolute path, percent-encoding every byte but unreserved ones and '/'.
+std::string file_url(const fs::path& path) {
+  static const char* hex = "0123456789ABCDEF";
+  std::string url = "file://";
+  for (const unsigned char c : fs::absolute(path).string()) {
+    if (std::isalnum(c) || c == '/' || c == '-' || c == '.' || c == '_' || c == '~') {
+      url += static_cast<char>(c);
+    } else {
+      url += '%';
+      url += hex[c >> 4];
+      url += hex[c & 15];
+    }
+  }
+  return url;
+}
 
 }  // namespace
 
@@ -54,7 +71,7 @@ void render_pdf(const std::string& html_path, const std::string& pdf_path,
   const char* profile = ::mkdtemp(profile_template);
   if (!profile) throw IoError("PDF: cannot create a temporary Chromium profile directory");
   const std::string tmp_pdf = pdf_path + ".tmp-" + std::to_string(::getpid());
-  const std::string url = "file://" + fs::absolute(html_path).string();
+  const std::string url = file_url(html_path);
   std::vector<std::string> args = {options.chromium,
                                    "--headless",
                                    "--no-sandbox",
@@ -76,9 +93,15 @@ void render_pdf(const std::string& html_path, const std::string& pdf_path,
   const std::string log = std::string(profile) + "/chromium.log";
   posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_adddup2(&actions, 1, 2);
+  // Its own process group, so that a time-out kills the renderer processes too.
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);
+  posix_spawnattr_setpgroup(&attr, 0);
   pid_t pid = 0;
-  const int rc = posix_spawn(&pid, options.chromium.c_str(), &actions, nullptr, argv.data(), environ);
+  const int rc = posix_spawn(&pid, options.chromium.c_str(), &actions, &attr, argv.data(), environ);
   posix_spawn_file_actions_destroy(&actions);
+  posix_spawnattr_destroy(&attr);
   auto cleanup = [&] {
     std::error_code ec;
     fs::remove_all(profile, ec);
@@ -95,7 +118,7 @@ void render_pdf(const std::string& html_path, const std::string& pdf_path,
     const pid_t w = ::waitpid(pid, &status, WNOHANG);
     if (w == pid) break;
     if (std::chrono::steady_clock::now() > deadline) {
-      ::kill(pid, SIGKILL);
+      ::kill(-pid, SIGKILL);
       ::waitpid(pid, &status, 0);
       cleanup();
       throw IoError("PDF: " + options.chromium + " did not finish within " +

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "core/sha256.h"
 #include "io/scan_dir.h"
+#include "triangulate/sensor.h"
 #include "reports/build_info.h"
 
 namespace tracemet::reports {
@@ -71,6 +72,50 @@ std::string string_or(const Json& j, const std::string& key, const std::string& 
   return it != j.end() && it->is_string() ? it->get<std::string>() : fallback;
 }
 
+bool boolean(const Json& j, const std::string& key, const Where& w) {
+  const Json& v = member(j, key, w);
+  if (!v.is_boolean()) throw InputError((w / key).str() + ": expected true or false");
+  return v.get<bool>();
+}
+
+// A count (a non-negative integer, possibly written as a double).
+long long count(const Json& j, const std::string& key, const Where& w) {
+  const double v = number(j, key, w);
+  if (v < 0.0 || v > 1e15 || v != std::floor(v))
+    throw InputError((w / key).str() + ": expected a non-negative integer");
+  return static_cast<long long>(v);
+}
+
+Json vector3(const Json& j, const std::string& key, const Where& w) {
+  const Json& v = array(j, key, w);
+  if (v.size() != 3) throw InputError((w / key).str() + ": expected 3 numbers");
+  for (std::size_t i = 0; i < 3; ++i)
+    if (!v[i].is_number() || !std::isfinite(v[i].get<double>()))
+      throw InputError((w / key).str() + ": expected 3 finite numbers");
+  return v;
+}
+
+const char* const kVerdicts[] = {"pass", "fail", "inconclusive", "not_evaluated"};
+
+// A verdict string of a result; anything else is an error (an unknown string must not count
+// as "not evaluated" and so slip past the overall verdict).
+std::string verdict_value(const Json& j, const std::string& key, const Where& w) {
+  const std::string v = string(j, key, w);
+  for (const char* known : kVerdicts)
+    if (v == known) return v;
+  throw InputError((w / key).str() + ": verdict '" + v +
+                   "' is not pass, fail, inconclusive or not_evaluated");
+}
+
+// [lower, upper] of two finite numbers, or null.
+Json interval_or_null(const Json& j, const std::string& key, const Where& w) {
+  const auto it = j.find(key);
+  if (it == j.end() || it->is_null()) return nullptr;
+  if (!it->is_array() || it->size() != 2 || !(*it)[0].is_number() || !(*it)[1].is_number())
+    throw InputError((w / key).str() + ": expected [lower, upper]");
+  return *it;
+}
+
 // A quantity as the report states every measured value.
 Json quantity(const std::string& name, double value, double u, double U, double k,
               const Json& dof, double p, const std::string& method) {
@@ -116,27 +161,40 @@ class Builder {
   std::set<std::string> clouds_seen_;
 };
 
-fs::path resolve(const std::string& file, const fs::path& base) {
+// A path a result recorded: absolute as is; relative, beside the result first (tracemet scan
+// writes them so), then from the current directory (as given to the evaluating command).
+std::vector<fs::path> candidates(const std::string& file, const fs::path& base) {
   const fs::path p(file);
-  if (fs::exists(p) || p.is_absolute()) return p;
-  return base / p;
+  if (p.is_absolute() || base.empty()) return {p};
+  return {base / p, p};
+}
+
+fs::path resolve(const std::string& file, const fs::path& base) {
+  for (const fs::path& c : candidates(file, base))
+    if (fs::exists(c)) return c;
+  return candidates(file, base).front();
 }
 
 std::string Builder::checked_file(const std::string& role, const Json& file_object,
                                   const Where& w, const fs::path& base) {
   const std::string file = string(file_object, "file", w);
   const std::string recorded = string(file_object, "sha256", w);
-  const fs::path p = resolve(file, base);
-  if (!fs::exists(p))
+  std::string tried, actual;
+  for (const fs::path& p : candidates(file, base)) {
+    if (!fs::exists(p)) continue;
+    actual = sha256_file_hex(p.string());
+    if (actual == recorded) {
+      add_input(role, p.string(), actual);
+      return p.string();
+    }
+    tried += (tried.empty() ? "" : ", ") + p.string();
+  }
+  if (tried.empty())
     throw InputError((w / "file").str() + ": '" + file + "' does not exist (the " + role +
                      " this result was computed from)");
-  const std::string actual = sha256_file_hex(p.string());
-  if (actual != recorded)
-    throw InputError((w / "sha256").str() + ": '" + file + "' has changed since the result was " +
-                     "written (SHA-256 recorded " + recorded + ", now " + actual +
-                     "); evaluate it again");
-  add_input(role, p.string(), actual);
-  return p.string();
+  throw InputError((w / "sha256").str() + ": '" + file + "' has changed since the result was " +
+                   "written (SHA-256 recorded " + recorded + ", now " + actual + " at " + tried +
+                   "); evaluate it again");
 }
 
 void Builder::add_input(const std::string& role, const std::string& file,
@@ -238,6 +296,7 @@ void Builder::add_cloud_provenance(const std::string& cloud_path) {
 
 void Builder::add_calibration(const std::string& path, const std::string& sha256) {
   if (!calibration_.is_null()) return;
+  (void)read_sensor_calibration(path);  // the strict reader: a malformed file is an InputError
   const Json doc = read_json_file(path);
   const Where w{path, ""};
   // A simulator truth holds the calibration under "calibration".
@@ -359,8 +418,8 @@ Json gum_budget(const Json& b, const Where& w, const std::string& quantity_name,
           {"entries", entries},
           {"cross_term_share", cross_share},
           {"monte_carlo", {{"validated", nullptr},
-                           {"status", "not run (the model is linear in its inputs; "
-                                      "`tracemet budget --mc` validates a model file)"}}}};
+                           {"status", "not run (`tracemet budget --mc` validates a model "
+                                      "file)"}}}};
 }
 
 void Builder::step_evaluation(const Json& doc, const Where& w, const fs::path& base) {
@@ -386,7 +445,7 @@ void Builder::step_evaluation(const Json& doc, const Where& w, const fs::path& b
     environment_ = {{"temperature_C", temperature},
                     {"u_temperature_K", number(options, "u_temperature_K", rw / "options")},
                     {"source", "given to the step evaluation (thermal term included)"}};
-  const bool valid = member(summary, "valid", rw / "summary").get<bool>();
+  const bool valid = boolean(summary, "valid", rw / "summary");
   const Json& summary_warnings = array(summary, "warnings", rw / "summary");
   for (const auto& m : summary_warnings)
     if (m.is_string()) warn("step_evaluation", m.get<std::string>());
@@ -427,12 +486,12 @@ void Builder::step_evaluation(const Json& doc, const Where& w, const fs::path& b
                  {"reason", "no MPE given (--mpe-um)"}};
     } else {
       const Where dw = sw / "decision";
-      verdict = {{"verdict", string(decision, "verdict", dw)},
+      verdict = {{"verdict", verdict_value(decision, "verdict", dw)},
                  {"rule", string(decision, "rule", dw)},
                  {"value_mm", number(decision, "value", dw)},
                  {"U_mm", number(decision, "expanded_uncertainty", dw)},
-                 {"tolerance_mm", member(decision, "tolerance", dw)},
-                 {"acceptance_zone_mm", member(decision, "acceptance_zone", dw)},
+                 {"tolerance_mm", interval_or_null(decision, "tolerance", dw)},
+                 {"acceptance_zone_mm", interval_or_null(decision, "acceptance_zone", dw)},
                  {"reason", string(decision, "reason", dw)}};
     }
     if (!valid && verdict["verdict"] == "pass") verdict["verdict"] = "inconclusive";
@@ -449,7 +508,46 @@ void Builder::step_evaluation(const Json& doc, const Where& w, const fs::path& b
   }
   if (!valid) warn("step_evaluation", "the fit did not converge: the result is not valid and "
                                       "no verdict can be a pass");
-  Json levels = member(r, "levels", rw);
+  Json levels = Json::array();
+  const Json& level_list = array(r, "levels", rw);
+  for (std::size_t i = 0; i < level_list.size(); ++i) {
+    const Json& l = level_list[i];
+    const Where lw = (rw / "levels")[i];
+    Json level = {{"name", string(l, "name", lw)},
+                  {"reference", boolean(l, "reference", lw)},
+                  {"nominal_mm", number(l, "nominal_mm", lw)},
+                  {"points_in_level", count(l, "points_in_level", lw)},
+                  {"points_used", count(l, "points_used", lw)},
+                  {"points_down_weighted", count(l, "points_down_weighted", lw)},
+                  {"points_rejected", count(l, "points_rejected", lw)},
+                  {"width_mm", number(l, "width_mm", lw)},
+                  {"edge_band_mm", number(l, "edge_band_mm", lw)},
+                  {"offset_mm", number(l, "offset_mm", lw)},
+                  {"residual_rms_mm", number(l, "residual_rms_mm", lw)},
+                  {"residual_pv_mm", number(l, "residual_pv_mm", lw)},
+                  // Results written before axis_start_mm existed: the profile omits the planes.
+                  {"axis_start_mm", l.contains("axis_start_mm")
+                                        ? Json(number(l, "axis_start_mm", lw))
+                                        : Json(nullptr)}};
+    levels.push_back(level);
+  }
+  const std::string reference_level =
+      string(member(r, "certificate", rw), "reference_level", rw / "certificate");
+  bool reference_found = false;
+  for (const auto& l : levels) reference_found |= l["name"] == reference_level;
+  if (!reference_found)
+    throw InputError((rw / "levels").str() + ": no level is the reference level '" +
+                     reference_level + "'");
+  const Json& lin = member(r, "linearity", rw);
+  const Where linw = rw / "linearity";
+  Json linearity = {{"computed", boolean(lin, "computed", linw)}};
+  if (linearity["computed"].get<bool>()) {
+    for (const char* key : {"slope", "intercept_mm", "max_deviation_mm", "full_scale_mm",
+                            "linearity_percent"})
+      linearity[key] = number(lin, key, linw);
+  } else {
+    linearity["reason"] = string_or(lin, "reason", "not computed");
+  }
   results_["steps"] = {
       {"source", w.file},
       {"cloud", cloud},
@@ -462,13 +560,13 @@ void Builder::step_evaluation(const Json& doc, const Where& w, const fs::path& b
       {"status", string(summary, "status", rw / "summary")},
       {"mpe_mm", mpe},
       {"decision_rule", rule},
-      {"up", member(summary, "up", rw / "summary")},
-      {"step_axis", member(summary, "step_axis", rw / "summary")},
+      {"up", vector3(summary, "up", rw / "summary")},
+      {"step_axis", vector3(summary, "step_axis", rw / "summary")},
       {"random_source", string(summary, "random_source", rw / "summary")},
       {"calibration_term", member(summary, "calibration_term", rw / "summary")},
       {"thermal_term", member(summary, "thermal_term", rw / "summary")},
       {"steps", steps},
-      {"linearity", member(r, "linearity", rw)},
+      {"linearity", linearity},
       {"levels", levels}};
 }
 
@@ -496,7 +594,7 @@ void Builder::flatness(const Json& doc, const Where& w, const fs::path& base) {
   const Json& mz = member(r, "minimum_zone", rw);
   const Json& ls = member(r, "least_squares", rw);
   const Json& unc = member(r, "uncertainty", rw);
-  const bool evaluated = member(unc, "evaluated", rw / "uncertainty").get<bool>();
+  const bool evaluated = boolean(unc, "evaluated", rw / "uncertainty");
   Json out = {{"source", w.file},
               {"cloud", cloud},
               {"points", member(r, "points", rw)},
@@ -563,25 +661,63 @@ void Builder::alignment(const Json& doc, const Where& w, const fs::path& base) {
     return quantity(std::string("deviation.") + which, value, u, 2.0 * u, 2.0, nullptr, 0.9545,
                     "combined point and pose covariance, k = 2 (normal)");
   };
-  auto statistics = [&](const Json& stats, const Where& sw) {
-    Json s = stats;
-    if (stats.is_null()) return Json(nullptr);
+  const Json& icp = member(doc, "icp", w);
+  // A pass of an ICP that did not converge is inconclusive (as tracemet align's own verdict).
+  const bool converged =
+      icp.is_null() || boolean(member(icp, "summary", w / "icp"), "converged", w / "icp" / "summary");
+  auto final_verdict = [&](const Json& stats, const Where& sw) -> Json {
+    const auto it = stats.find("verdict");
+    if (it == stats.end() || it->is_null()) return nullptr;
+    const std::string v = verdict_value(stats, "verdict", sw);
+    return !converged && v == "pass" ? "inconclusive" : v;
+  };
+  auto statistics = [&](const Json& stats, const Where& sw) -> Json {
+    if (stats.is_null()) return nullptr;
+    Json s = {{"points", count(stats, "points", sw)}};
+    for (const char* key : {"mean_mm", "std_mm", "rms_mm", "p5_mm", "p50_mm", "p95_mm",
+                            "median_abs_mm"})
+      s[key] = number(stats, key, sw);
+    s["fraction_within_tolerance"] = number_or_null(stats, "fraction_within_tolerance", sw);
+    s["verdict"] = final_verdict(stats, sw);
+    const auto md = stats.find("max_decision");
+    s["tolerance_mm"] = md != stats.end() && md->is_object()
+                            ? interval_or_null(*md, "tolerance", sw / "max_decision")
+                            : Json(nullptr);
+    s["rule"] = md != stats.end() && md->is_object() ? Json(string(*md, "rule", sw / "max_decision"))
+                                                    : Json(nullptr);
     s["min"] = extreme(stats, sw, "min");
     s["max"] = extreme(stats, sw, "max");
     return s;
   };
+  const Json overall_stats = statistics(overall, dw / "overall");
+  if (overall_stats.is_null()) throw InputError((dw / "overall").str() + ": no statistics");
   Json regions = Json::array();
-  if (dev.contains("regions"))
-    for (std::size_t i = 0; i < dev["regions"].size(); ++i) {
-      const Json& reg = dev["regions"][i];
+  if (dev.contains("regions")) {
+    const Json& list = array(dev, "regions", dw);
+    for (std::size_t i = 0; i < list.size(); ++i) {
+      const Json& reg = list[i];
       const Where gw = (dw / "regions")[i];
       const Json& stats = member(reg, "statistics", gw);
-      Json entry = reg;
-      entry["statistics"] = stats.is_null() || number_or_null(stats, "points", gw / "statistics") == 0
-                                ? Json(nullptr)
-                                : statistics(stats, gw / "statistics");
-      regions.push_back(entry);
+      const bool empty = stats.is_null() || count(stats, "points", gw / "statistics") == 0;
+      regions.push_back({{"name", string(reg, "name", gw)},
+                         {"statistics", empty ? Json(nullptr) : statistics(stats, gw / "statistics")}});
     }
+  }
+  const Json& hist = member(dev, "histogram", dw);
+  const Where hw = dw / "histogram";
+  Json histogram = {{"lower_mm", number(hist, "lower_mm", hw)},
+                    {"upper_mm", number(hist, "upper_mm", hw)},
+                    {"below", count(hist, "below", hw)},
+                    {"above", count(hist, "above", hw)},
+                    {"counts", Json::array()}};
+  if (!(histogram["upper_mm"].get<double>() > histogram["lower_mm"].get<double>()))
+    throw InputError(hw.str() + ": upper_mm must be above lower_mm");
+  const Json& counts = array(hist, "counts", hw);
+  for (std::size_t i = 0; i < counts.size(); ++i)
+    if (!counts[i].is_number() || counts[i].get<double>() < 0.0)
+      throw InputError((hw / "counts")[i].str() + ": expected a non-negative count");
+    else
+      histogram["counts"].push_back(counts[i]);
   const Json& verdict = member(doc, "verdict", w);
   if (verdict.is_null()) {
     add_verdict("deviation", {{"verdict", "not_evaluated"},
@@ -589,15 +725,12 @@ void Builder::alignment(const Json& doc, const Where& w, const fs::path& base) {
                               {"tolerance_mm", nullptr},
                               {"reason", "no tolerance given (--tolerance-mm)"}});
   } else {
-    Json v = {{"verdict", string(verdict, "value", w / "verdict")},
-              {"reason", string(verdict, "reason", w / "verdict")},
-              {"rule", nullptr},
-              {"tolerance_mm", nullptr}};
-    if (overall.contains("max_decision") && overall["max_decision"].is_object()) {
-      v["rule"] = overall["max_decision"].value("rule", "");
-      v["tolerance_mm"] = overall["max_decision"].value("tolerance", Json(nullptr));
-    }
-    add_verdict("deviation", v);
+    std::string value = verdict_value(verdict, "value", w / "verdict");
+    if (!converged && value == "pass") value = "inconclusive";
+    add_verdict("deviation", {{"verdict", value},
+                              {"reason", string(verdict, "reason", w / "verdict")},
+                              {"rule", overall_stats["rule"]},
+                              {"tolerance_mm", overall_stats["tolerance_mm"]}});
   }
   const Json& map = member(doc, "deviation_map", w);
   Json map_entry = nullptr;
@@ -612,12 +745,11 @@ void Builder::alignment(const Json& doc, const Where& w, const fs::path& base) {
       warn("report", "the deviation map " + map.get<std::string>() + " is missing");
     }
   }
-  const Json& icp = member(doc, "icp", w);
   results_["deviation"] = {{"source", w.file},
                            {"cloud", cloud},
-                           {"overall", statistics(overall, dw / "overall")},
+                           {"overall", overall_stats},
                            {"regions", regions},
-                           {"histogram", member(dev, "histogram", dw)},
+                           {"histogram", histogram},
                            {"unmatched_points", member(dev, "unmatched_points", dw)},
                            {"sign_convention", member(dev, "sign_convention", dw)},
                            {"cad_from_scan", member(doc, "cad_from_scan", w)},
@@ -722,7 +854,12 @@ Json Builder::finish() {
         {"deviation", results_.value("deviation", Json(nullptr))}}},
       {"budgets", budgets_},
       {"verdicts",
-       {{"overall", {{"verdict", overall}, {"reason", overall_reason}}},
+       {{"overall",
+         {{"verdict", overall},
+          {"rule", "the worst verdict of the quantities evaluated against a tolerance (fail > "
+                   "inconclusive > pass); quantities without a tolerance are not_evaluated and "
+                   "listed"},
+          {"reason", overall_reason}}},
         {"quantities", verdicts_}}},
       {"warnings", warnings_},
       {"timestamp_fields", Json::array({"identification.report_time_utc"})}};

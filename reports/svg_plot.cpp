@@ -54,9 +54,15 @@ std::vector<double> nice_ticks(double lo, double hi, int target) {
       step = m * mag;
       break;
     }
+  // A step below the resolution of lo (a range of a few ulps) would never advance: the ends only.
+  if (!(step > 1e-12 * std::max(std::abs(lo), std::abs(hi))) || !std::isfinite(step))
+    return {lo, hi};
   std::vector<double> ticks;
-  for (double t = std::ceil(lo / step) * step; t <= hi + 1e-9 * step; t += step)
+  const double first = std::ceil(lo / step), last = std::floor(hi / step + 1e-9);
+  for (double n = first; n <= last && ticks.size() < 1000; n += 1.0) {
+    const double t = n * step;
     ticks.push_back(std::abs(t) < 1e-12 * step ? 0.0 : t);
+  }
   return ticks;
 }
 

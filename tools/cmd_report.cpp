@@ -53,34 +53,63 @@ reports::ReportContext context_from(const ParsedArgs& a, const std::string& cmd,
   return c;
 }
 
-// Writes report.json and report.html into `dir` (both or neither), then the PDF if asked for
-// or possible. Returns the exit code of the verdict: 0 for pass / not evaluated, 1 otherwise.
-// `shown_dir` is where the files will be for the user (tracemet scan writes into its staging
-// directory).
+// The Chromium to print the PDF with, "" for none; an error for --pdf on without one (checked
+// before any work, so that nothing is written).
+std::string pdf_browser(const std::string& cmd, PdfMode pdf) {
+  if (pdf == PdfMode::kOff) return "";
+  const std::string chromium = reports::find_chromium();
+  if (chromium.empty() && pdf == PdfMode::kOn)
+    throw IoError(cmd + ": --pdf on, but no Chromium was found (install the package 'chromium' "
+                        "or set TRACEMET_CHROMIUM)");
+  if (chromium.empty())
+    std::fprintf(stderr, "note: no PDF: Chromium is not installed (package 'chromium', or set "
+                         "TRACEMET_CHROMIUM)\n");
+  return chromium;
+}
+
+// Writes report.json, report.html and (with `chromium`) report.pdf into `dir`: all of them or
+// none (the PDF is printed from a temporary copy of the HTML first). A report.pdf left from an
+// earlier report is removed when none is written, so the three never disagree. `shown_dir` is
+// where the files will be for the user (tracemet scan writes into its staging directory).
+// Returns the exit code of the verdict: 0 for pass / not evaluated, 1 otherwise.
 int write_report(const std::vector<std::string>& results, const reports::ReportContext& context,
-                 const fs::path& dir, PdfMode pdf, const fs::path& shown_dir) {
+                 const fs::path& dir, const std::string& chromium, const fs::path& shown_dir) {
   const Json report = reports::build_report(results, context);
-  const reports::ReportFigures figures = reports::make_figures(report);
-  const std::string html = reports::render_html(report, figures);
-  const fs::path json_path = dir / "report.json", html_path = dir / "report.html";
-  write_files_atomic({{json_path.string(), dump_json(report)}, {html_path.string(), html}});
+  std::string html;
+  try {
+    html = reports::render_html(report, reports::make_figures(report));
+  } catch (const nlohmann::json::exception& e) {
+    // build_report checks what the renderer reads; this is the net under that check.
+    throw InputError("report: a result has a malformed member (" + std::string(e.what()) + ")");
+  }
+  const fs::path json_path = dir / "report.json", html_path = dir / "report.html",
+                 pdf_path = dir / "report.pdf";
+  std::vector<std::pair<std::string, std::string>> files = {
+      {json_path.string(), dump_json(report)}, {html_path.string(), html}};
+  if (!chromium.empty()) {
+    const std::string tag = ".tmp-pdf-" + std::to_string(::getpid());
+    const fs::path tmp_html = dir / ("report" + tag + ".html"), tmp_pdf = dir / ("report" + tag + ".pdf");
+    write_file_atomic(tmp_html.string(), html);
+    try {
+      reports::render_pdf(tmp_html.string(), tmp_pdf.string(), {chromium});
+    } catch (...) {
+      std::error_code ec;
+      fs::remove(tmp_html, ec);
+      throw;
+    }
+    files.push_back({pdf_path.string(), read_file(tmp_pdf.string())});
+    std::error_code ec;
+    fs::remove(tmp_html, ec);
+    fs::remove(tmp_pdf, ec);
+  }
+  write_files_atomic(files);
+  if (chromium.empty()) {
+    std::error_code ec;
+    fs::remove(pdf_path, ec);
+  }
   std::printf("report: %s\n        %s\n", (shown_dir / "report.json").string().c_str(),
               (shown_dir / "report.html").string().c_str());
-  if (pdf != PdfMode::kOff) {
-    const std::string chromium = reports::find_chromium();
-    if (chromium.empty()) {
-      if (pdf == PdfMode::kOn)
-        throw IoError("report: --pdf on, but no Chromium was found (install the package "
-                      "'chromium' or set TRACEMET_CHROMIUM); report.json and report.html are "
-                      "written");
-      std::fprintf(stderr, "note: no PDF: Chromium is not installed (package 'chromium', or "
-                           "set TRACEMET_CHROMIUM)\n");
-    } else {
-      const fs::path pdf_path = dir / "report.pdf";
-      reports::render_pdf(html_path.string(), pdf_path.string(), {chromium});
-      std::printf("        %s\n", (shown_dir / "report.pdf").string().c_str());
-    }
-  }
+  if (!chromium.empty()) std::printf("        %s\n", (shown_dir / "report.pdf").string().c_str());
   const std::string verdict = reports::overall_verdict(report);
   std::printf("overall verdict: %s\n", verdict.c_str());
   return verdict == "pass" || verdict == "not_evaluated" ? 0 : 1;
@@ -119,10 +148,11 @@ int run_report(const std::vector<std::string>& args) {
   for (const auto& r : a.positional)
     for (const char* name : {"report.json", "report.html", "report.pdf"})
       check_output_path(cmd, (dir / name).string(), {r});
+  const std::string chromium = pdf_browser(cmd, pdf);
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw IoError(cmd + ": cannot create " + dir.string() + ": " + ec.message());
-  return write_report(a.positional, context_from(a, cmd, args), dir, pdf, dir);
+  return write_report(a.positional, context_from(a, cmd, args), dir, chromium, dir);
 }
 
 int run_scan(const std::vector<std::string>& args) {
@@ -150,6 +180,13 @@ int run_scan(const std::vector<std::string>& args) {
   check_output_path(cmd, out, {calib}, {scan_dir});
   std::optional<ArtefactCertificate> certificate;
   if (cert) certificate = read_artefact_certificate(*cert);  // errors before anything runs
+  const bool steps = certificate && certificate->is_step_artefact();
+  const bool flat = certificate && certificate->type == ArtefactType::kOpticalFlat;
+  if ((a.get("--mpe-um") || a.get("--temperature")) && !steps)
+    throw UsageError(cmd + ": --mpe-um and --temperature apply to a step artefact's evaluation");
+  if (a.get("--mc-trials") && !flat)
+    throw UsageError(cmd + ": --mc-trials applies to an optical flat's evaluation");
+  const std::string chromium = pdf_browser(cmd, pdf);
   std::string cad_abs;
   if (cad) {
     std::string list;
@@ -220,7 +257,7 @@ int run_scan(const std::vector<std::string>& args) {
       results.push_back("alignment.json");
     }
     std::printf("== report\n");
-    const int code = write_report(results, context, fs::path("."), pdf, fs::path(out));
+    const int code = write_report(results, context, fs::path("."), chromium, fs::path(out));
     worst_step_code = std::max(worst_step_code, code);
   }
   staged.commit();

@@ -14,8 +14,10 @@ struct Sha256::Context {
 
 Sha256::Sha256() : context_(std::make_unique<Context>()) {
   context_->ctx = EVP_MD_CTX_new();
-  if (!context_->ctx || EVP_DigestInit_ex(context_->ctx, EVP_sha256(), nullptr) != 1)
+  if (!context_->ctx || EVP_DigestInit_ex(context_->ctx, EVP_sha256(), nullptr) != 1) {
+    EVP_MD_CTX_free(context_->ctx);  // the destructor does not run for a throwing constructor
     throw Error("SHA-256: libcrypto cannot initialise a digest context");
+  }
 }
 
 Sha256::~Sha256() { EVP_MD_CTX_free(context_->ctx); }

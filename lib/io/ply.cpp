@@ -152,17 +152,17 @@ std::vector<Eigen::Vector3d> parse_ply_positions(const std::string& bytes, const
   if (!fixed || !vertex) return parse_ply_cloud(bytes, name).xyz;
   std::size_t record = 0, at[3] = {0, 0, 0};
   ply::ScalarType type[3] = {};
-  int found = 0;
+  bool found[3] = {false, false, false};  // the first property of each name, as the full reader
   for (const ply::Property& p : vertex->properties) {
     for (int c = 0; c < 3; ++c)
-      if (p.name == std::string(1, static_cast<char>('x' + c))) {
+      if (!found[c] && p.name == std::string(1, static_cast<char>('x' + c))) {
         at[c] = record;
         type[c] = p.type;
-        ++found;
+        found[c] = true;
       }
     record += static_cast<std::size_t>(ply::scalar_size(p.type));
   }
-  if (found != 3) throw InputError(name + ": vertex element lacks x, y, z");
+  if (!found[0] || !found[1] || !found[2]) throw InputError(name + ": vertex element lacks x, y, z");
   if (vertex->count > (bytes.size() - offset) / std::max<std::size_t>(record, 1))
     throw InputError(name + ": file is truncated (the vertex records need " +
                      std::to_string(vertex->count * record) + " bytes)");

@@ -73,6 +73,24 @@ std::vector<Eigen::MatrixXd> third_derivatives(const Model& model, const Eigen::
 
 }  // namespace
 
+namespace {
+
+// Output k exactly unchanged when input i alone moves by ±3u(x_i) (false if the model cannot be
+// evaluated there).
+bool unchanged_at_3u(const Model& model, const Eigen::VectorXd& x, const Eigen::VectorXd& u, int i,
+                     int k) {
+  Eigen::VectorXd y0(model.num_outputs()), y(model.num_outputs());
+  if (!model.evaluate_raw(x.data(), y0.data())) return false;
+  for (const double sign : {-3.0, 3.0}) {
+    Eigen::VectorXd xs = x;
+    xs(i) += sign * u(i);
+    if (!model.evaluate_raw(xs.data(), y.data()) || y(k) != y0(k)) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 GumResult propagate(const Model& model, const InputSet& inputs, const GumOptions& options) {
   options.validate();
   inputs.validate(options.covariance_tolerance);
@@ -190,9 +208,10 @@ GumResult propagate(const Model& model, const InputSet& inputs, const GumOptions
       // not depend on (another output's input, e.g. the other steps of a step master): nothing
       // is hidden from first order there, so it is not flagged. A zero c_i with a non-zero
       // second derivative is the GUM H.1 case the flag exists for.
+      // y = x³ at 0 has both zero too, so y must also be exactly unchanged at x_i ± 3u(x_i).
       if (e.negligible_first_order && e.sensitivity == 0.0) {
         if (hessians.empty()) hessians = model.hessians_automatic(x);
-        if ((hessians[k].row(i).array() == 0.0).all()) {
+        if ((hessians[k].row(i).array() == 0.0).all() && unchanged_at_3u(model, x, u, i, k)) {
           e.negligible_first_order = false;
           e.independent = true;
         }

@@ -13,7 +13,8 @@
 //   An input with u(x_i) > 0 whose |u_i(y)| ≤ negligible_contribution_ratio·u_c(y) is flagged:
 //   first order cannot see it (e.g. GUM H.1's θ and α_s); check with Monte Carlo or the
 //   second-order terms. Not flagged (BudgetEntry::independent) when c_i and the whole Hessian
-//   row i of y are exactly 0: then y does not depend on x_i at all.
+//   row i of y are exactly 0 and y is exactly unchanged at x_i ± 3u(x_i): another output's
+//   input (y = x³ at 0 keeps its flag).
 //
 // Second-order terms (GUM 5.1.2 note, eq 10 note), optional: for uncorrelated inputs
 //   u_c² += Σ_i Σ_j [½(∂²f/∂x_i∂x_j)² + ∂f/∂x_i·∂³f/∂x_i∂x_j²]·u²(x_i)·u²(x_j).
@@ -78,8 +79,8 @@ struct BudgetEntry {
   double contribution = 0.0;    // u_i(y) = c_i·u(x_i), signed
   double variance_share = 0.0;  // u_i(y)²/u_c²(y) (first order); 0 if u_c = 0
   bool negligible_first_order = false;
-  // ∂f/∂x_i and every ∂²f/∂x_i∂x_j are exactly 0 at x: y does not depend on x_i (to second
-  // order), so x_i is listed with a zero contribution but not flagged as negligible.
+  // ∂f/∂x_i and every ∂²f/∂x_i∂x_j are exactly 0 at x and y(x ± 3u(x_i)·e_i) = y(x) exactly:
+  // y does not depend on x_i, so x_i is listed with a zero contribution but not flagged.
   bool independent = false;
 };
 

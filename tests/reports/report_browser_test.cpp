@@ -91,6 +91,8 @@ class ReportBrowser : public ::testing::Test {
  protected:
   void SetUp() override {
     chromium_ = reports::find_chromium();
+    if (chromium_.empty() && std::getenv("TRACEMET_REQUIRE_BROWSER"))
+      FAIL() << "TRACEMET_REQUIRE_BROWSER is set (CI) but Chromium is not installed";
     if (chromium_.empty())
       GTEST_SKIP() << "Chromium is not installed (package 'chromium'; scripts/install-deps.sh "
                       "installs it): the browser test is skipped";

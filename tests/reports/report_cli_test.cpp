@@ -7,6 +7,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <opencv2/imgcodecs.hpp>
 #include <regex>
 
@@ -277,6 +278,39 @@ TEST_F(ReportCli, ReportRefusesResultsWhoseInputsChangedOrAreUnknown) {
                    shared());
   EXPECT_EQ(r.exit_code, 2) << r.err;  // nothing to evaluate
   EXPECT_FALSE(fs::exists(dir / "s"));
+}
+
+// A malformed member of a result is an InputError naming it (exit 3), not a crash; an unknown
+// verdict string is refused rather than counted as "not evaluated".
+TEST_F(ReportCli, MalformedResultMembersAreErrorsNamingTheMember) {
+  const fs::path dir = shared() / "malformed";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  for (const char* f : {"cloud.ply", "cloud.json"}) fs::copy_file(shared() / "out" / f, dir / f);
+  const Json good = read_json_file((shared() / "out/steps.json").string());
+  struct Case {
+    const char* member;
+    std::function<void(Json&)> spoil;
+  };
+  const std::vector<Case> cases = {
+      {"result.levels[0].offset_mm", [](Json& j) { j["result"]["levels"][0].erase("offset_mm"); }},
+      {"result.levels[1].reference", [](Json& j) { j["result"]["levels"][1]["reference"] = "yes"; }},
+      {"result.steps[2].decision.verdict",
+       [](Json& j) { j["result"]["steps"][2]["decision"]["verdict"] = "PASS"; }},
+      {"result.summary.up", [](Json& j) { j["result"]["summary"]["up"] = Json::array({1, 2}); }},
+      {"result.linearity.slope", [](Json& j) { j["result"]["linearity"]["slope"] = "<b>"; }},
+  };
+  for (const Case& c : cases) {
+    Json bad = good;
+    c.spoil(bad);
+    write_file_atomic((dir / "steps.json").string(), dump_json(bad));
+    const auto r = run_tracemet("report " + q((dir / "steps.json").string()) + " --out " +
+                                    q((dir / "report").string()) + " --pdf off",
+                                shared());
+    EXPECT_EQ(r.exit_code, 3) << c.member << ": " << r.err;
+    EXPECT_NE(r.err.find(c.member), std::string::npos) << c.member << ": " << r.err;
+    EXPECT_FALSE(fs::exists(dir / "report" / "report.json")) << c.member;
+  }
 }
 
 // `tracemet report` on the results of the one-shot run gives the same results (a report can be

@@ -301,6 +301,26 @@ TEST(GumOptionsTest, CentralDifferencesCrossCheckAgreesWithAutomatic) {
   EXPECT_THAT(r.summary.warnings, ::testing::Not(::testing::Contains(HasSubstr("sensitivity"))));
 }
 
+// y = x0³ + x1 at x0 = 0: gradient and Hessian row of x0 are 0, but y does depend on x0, so x0
+// stays flagged (not "independent").
+struct CubeModel {
+  template <typename T>
+  bool operator()(const T* x, T* y) const {
+    y[0] = x[0] * x[0] * x[0] + x[1];
+    return true;
+  }
+};
+
+TEST(GumBudget, ZeroGradientAndHessianStillFlagsAnInputTheOutputDependsOn) {
+  InputSet inputs;
+  inputs.add(normal_input("x0", 0.0, 0.1));
+  inputs.add(normal_input("x1", 1.0, 0.01));
+  const GumResult r = propagate(Model({"x0", "x1"}, {"y"}, CubeModel{}), inputs);
+  EXPECT_FALSE(r.budgets[0].entries[0].independent);
+  EXPECT_TRUE(r.budgets[0].entries[0].negligible_first_order);
+  EXPECT_THAT(r.budgets[0].negligible_inputs, ElementsAre("x0"));
+}
+
 // --- Degrees of freedom and coverage factors -----------------------------------------------------
 TEST(CoverageFactor, StudentTAndNormalQuantiles) {
   // GUM Table G.2 (to the 3 decimals printed there) and the normal quantiles 1.960, 2.576.
