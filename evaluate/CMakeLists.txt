@@ -25,3 +25,10 @@ target_link_libraries(tracemet_evaluate PUBLIC tracemet_evaluate_cgal PRIVATE TB
 target_sources(tracemet_evaluate_cgal PRIVATE mesh_distance_cgal.cpp)
 # The deviation colour map (deviation_map.cpp) draws and encodes with OpenCV.
 target_link_libraries(tracemet_evaluate PRIVATE opencv_imgproc opencv_imgcodecs)
+# Verification (issue 8): plan reader, control charts and the SQLite history. SQLite has no CMake
+# config on Debian, hence pkg-config; it stays PRIVATE to this target.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET GLOBAL sqlite3)
+add_library(tracemet_verification verification_history.cpp control_chart.cpp
+  verification_plan.cpp)
+target_link_libraries(tracemet_verification PUBLIC tracemet_evaluate PRIVATE PkgConfig::SQLITE3)

@@ -15,6 +15,7 @@ PACKAGES=(
   nlohmann-json3-dev     # JSON
   libssl-dev             # SHA-256 of every frame and input (libcrypto)
   libtbb-dev             # parallel frames
+  libsqlite3-dev         # the verification history database (evaluate/verification_history.h)
   libgtest-dev libgmock-dev
   libbenchmark-dev
   python3-jsonschema     # the report's JSON Schema check in tests/reports (Debian /usr/bin/python3)

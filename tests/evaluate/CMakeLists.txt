@@ -30,3 +30,14 @@ tracemet_add_test(evaluate align_realdata_test LABELS realdata LIBS tracemet_eva
 # `tracemet align` end to end and its bad inputs.
 tracemet_add_test(evaluate align_cli_test LABELS integration LIBS tracemet_evaluate tracemet_io)
 add_dependencies(test_evaluate_align_cli_test tracemet)
+# Verification (issue 8): the SQLite history (two helper processes append to one file at once),
+# control charts of the history and the verification plan reader.
+add_executable(test_evaluate_history_append_helper history_append_helper.cpp)
+target_link_libraries(test_evaluate_history_append_helper PRIVATE tracemet_verification)
+tracemet_add_test(evaluate verification_history_test LABELS integration
+  LIBS tracemet_verification PkgConfig::SQLITE3)
+target_compile_definitions(test_evaluate_verification_history_test PRIVATE
+  HISTORY_APPEND_HELPER="$<TARGET_FILE:test_evaluate_history_append_helper>")
+add_dependencies(test_evaluate_verification_history_test test_evaluate_history_append_helper)
+tracemet_add_test(evaluate control_chart_test LABELS unit LIBS tracemet_verification)
+tracemet_add_test(evaluate verification_plan_test LABELS unit LIBS tracemet_verification tracemet_sim)
