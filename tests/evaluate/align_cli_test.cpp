@@ -121,6 +121,54 @@ TEST(AlignCli, WritesResultAndMapWithTheBumpPositive) {
   EXPECT_EQ(read_json_file(out2.string()).at("deviation").at("overall").at("verdict"), "fail");
 }
 
+// The per-scan report of an alignment (issue 7): deviation extremes as quantities with U, the
+// verdict with its tolerance, the histogram with tolerance lines and the embedded map; a fail
+// verdict makes `tracemet report` exit 1.
+TEST(AlignCli, ReportOfTheAlignmentHasHistogramMapAndVerdict) {
+  const Files f = write_inputs("AlignCli.Report", 1.0);
+  const fs::path out = f.dir / "result.json", map = f.dir / "map.png", rep = f.dir / "report";
+  auto r = test::run_tracemet("align " + f.cloud.string() + " --cad " + f.stl.string() +
+                                  " --init " + f.init.string() + " --tolerance-mm 0.05 --out " +
+                                  out.string() + " --deviation-map " + map.string(),
+                              f.dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = test::run_tracemet("report " + out.string() + " --out " + rep.string() + " --pdf off", f.dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const Json j = read_json_file((rep / "report.json").string());
+  const Json& max = j.at("results").at("deviation").at("overall").at("max");
+  EXPECT_NEAR(max.at("value").get<double>(), kBumpHeightMm, kExtremeToleranceMm);
+  EXPECT_GT(max.at("U").get<double>(), 0.0);
+  EXPECT_EQ(j.at("verdicts").at("overall").at("verdict"), "pass");
+  const Json& v = j.at("verdicts").at("quantities").at(0);
+  EXPECT_EQ(v.at("quantity"), "deviation");
+  EXPECT_EQ(v.at("tolerance_mm"), Json::array({-0.05, 0.05}));
+  bool cad = false, map_input = false;
+  for (const auto& in : j.at("provenance").at("inputs")) {
+    cad |= in.at("role") == "cad";
+    map_input |= in.at("role") == "deviation_map";
+  }
+  EXPECT_TRUE(cad);
+  EXPECT_TRUE(map_input);
+  const std::string html = read_file((rep / "report.html").string());
+  for (const char* id : {"id=\"fig-deviation-histogram\"", "id=\"fig-deviation-map\"",
+                         "lower tolerance", "upper tolerance", "id=\"deviation-table\""})
+    EXPECT_NE(html.find(id), std::string::npos) << id;
+
+  // ±10 µm: the 20 µm bump fails, and so does the report.
+  const fs::path tight = f.dir / "tight.json";
+  r = test::run_tracemet("align " + f.cloud.string() + " --cad " + f.stl.string() + " --init " +
+                             f.init.string() + " --tolerance-mm 0.01 --out " + tight.string(),
+                         f.dir);
+  ASSERT_EQ(r.exit_code, 1) << r.err;
+  r = test::run_tracemet("report " + tight.string() + " --out " + (f.dir / "tight").string() +
+                             " --pdf off",
+                         f.dir);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(read_json_file((f.dir / "tight/report.json").string())
+                .at("verdicts").at("overall").at("verdict"),
+            "fail");
+}
+
 TEST(AlignCli, CloudInMetresAgainstMmIsWarned) {
   const Files f = write_inputs("AlignCli.Metres", 1e-3);
   const fs::path out = f.dir / "result.json";
