@@ -228,6 +228,20 @@ void Builder::add_cloud_provenance(const std::string& cloud_path) {
     throw InputError(summary_path.string() + ": schema '" + schema_of(summary) +
                      "', expected tracemet.reconstruct_summary/1 (the summary of " + cloud_path +
                      ")");
+  if (summary.contains("cloud_sha256")) {
+    // Written by reconstruct since the summary names its cloud's hash: it must be this cloud.
+    const std::string recorded = string(summary, "cloud_sha256", sw);
+    std::string cloud_hash;  // checked_file hashed it already
+    for (const auto& in : inputs_)
+      if (in["role"] == "cloud" && in["file"] == cloud_path) cloud_hash = in["sha256"];
+    if (cloud_hash.empty()) cloud_hash = sha256_file_hex(cloud_path);
+    if (recorded != cloud_hash)
+      throw InputError((sw / "cloud_sha256").str() + ": this summary belongs to another cloud than " +
+                       cloud_path + " (SHA-256 " + recorded + ")");
+  } else {
+    warn("report", summary_path.string() + " does not name its cloud's SHA-256 (written before "
+                   "tracemet recorded it): it is taken as the summary of " + cloud_path);
+  }
   add_input("reconstruction_summary", summary_path.string(),
             sha256_file_hex(summary_path.string()));
   const int frames = static_cast<int>(number(summary, "frames", sw));

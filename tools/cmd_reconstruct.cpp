@@ -4,6 +4,7 @@
 
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/sha256.h"
 #include "core/json_reader.h"
 #include "io/ply.h"
 #include "io/scan_dir.h"
@@ -66,12 +67,14 @@ int run_reconstruct(const std::vector<std::string>& args) {
                              {"point_covariance", options.point_covariance},
                              {"total_covariance", options.total_covariance},
                              {"stage_position_u_mm", options.stage_position_u_mm}};
+  const std::string ply =
+      encode_ply(cloud, {"tracemet " + std::string(TRACEMET_VERSION) + " reconstruct",
+                         "scan_id " + summary.scan_id, "calibration_id " + sensor.id,
+                         "frame scan (camera frame at stage reading 0), units mm"});
+  // The summary names its cloud by hash, so that a report can tell it belongs to that cloud.
+  summary_json["cloud_sha256"] = sha256_hex(ply);
   // Both outputs are written completely before either is renamed into place.
-  write_files_atomic(
-      {{summary_path.string(), dump_json(summary_json)},
-       {out.string(), encode_ply(cloud, {"tracemet " + std::string(TRACEMET_VERSION) + " reconstruct",
-                                         "scan_id " + summary.scan_id, "calibration_id " + sensor.id,
-                                         "frame scan (camera frame at stage reading 0), units mm"})}});
+  write_files_atomic({{summary_path.string(), dump_json(summary_json)}, {out.string(), ply}});
   std::printf("reconstructed %lld points from %d frames (%d without stripe) -> %s\n",
               summary.points, summary.frames, summary.frames_without_stripe, out.c_str());
   return 0;

@@ -264,6 +264,18 @@ TEST_F(ReportCli, ReportRefusesResultsWhoseInputsChangedOrAreUnknown) {
   EXPECT_NE(r.err.find("has changed since the result was written"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "report" / "report.json"));
 
+  // A reconstruction summary that names another cloud's hash is not this cloud's.
+  fs::copy_file(shared() / "out/cloud.ply", dir / "cloud.ply", fs::copy_options::overwrite_existing);
+  Json summary = read_json_file((dir / "cloud.json").string());
+  ASSERT_EQ(summary["cloud_sha256"], sha256_file_hex((dir / "cloud.ply").string()));
+  summary["cloud_sha256"] = std::string(64, '0');
+  write_file_atomic((dir / "cloud.json").string(), dump_json(summary));
+  r = run_tracemet("report " + q((dir / "steps.json").string()) + " --out " +
+                       q((dir / "report").string()) + " --pdf off",
+                   shared());
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("cloud.json: cloud_sha256"), std::string::npos) << r.err;
+
   write_file_atomic((dir / "other.json").string(), "{\"schema\": \"tracemet.scan/1\"}\n");
   r = run_tracemet("report " + q((dir / "other.json").string()) + " --out " +
                        q((dir / "report").string()),
