@@ -264,6 +264,22 @@ void Builder::add_cloud_provenance(const std::string& cloud_path) {
                                " frames have no stripe (no points from them)");
   const int saturated = static_cast<int>(number(summary, "saturated_points", sw));
   if (saturated > 0) warn("reconstruction", std::to_string(saturated) + " saturated stripe points");
+  // The calibration the cloud was reconstructed with (a flatness or alignment result names none
+  // of its own); its id must be the one the summary recorded.
+  const fs::path calib = resolve(string(summary, "calibration_file", sw), summary_path.parent_path());
+  const std::string calib_id = string(summary, "calibration_id", sw);
+  if (fs::exists(calib)) {
+    const std::string h = sha256_file_hex(calib.string());
+    add_input("calibration", calib.string(), h);
+    add_calibration(calib.string(), h);
+    if (calibration_["id"] != calib_id)
+      warn("report", "the calibration " + calib.string() + " has id " +
+                         calibration_["id"].get<std::string>() + ", but the cloud was " +
+                         "reconstructed with '" + calib_id + "'");
+  } else {
+    warn("report", "the calibration " + calib.string() + " the cloud was reconstructed with is "
+                   "not here: it is not traced");
+  }
   // The scan: ScanDirectory re-checks every file of the manifest.
   const fs::path scan_dir = resolve(string(summary, "scan_dir", sw), summary_path.parent_path());
   if (!fs::exists(scan_dir / "scan.json")) {
