@@ -20,7 +20,8 @@ add_library(tracemet_sim
   sim/calib_pattern.cpp
   sim/calib_renderer.cpp
   sim/calib_poses.cpp
-  sim/calibration_views.cpp)
+  sim/calibration_views.cpp
+  sim/sensor_fault.cpp)
 target_include_directories(tracemet_sim PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tracemet_sim
   PUBLIC tracemet_sim_mesh tracemet_sensor tracemet_calib tracemet_camera tracemet_io tracemet_geometry tracemet_core

@@ -142,6 +142,14 @@ PlanScan read_scan(const std::string& id, const Json& json, const std::string& w
     s.seed = static_cast<std::uint64_t>(seed);
     if (r.has("calibration"))
       s.calibration_path = existing_path(r, "calibration", plan_path, false);
+    if (r.has("fault")) {
+      JsonObjectReader f = r.object("fault");
+      s.fault.given = true;
+      s.fault.laser_plane_tilt_deg = f.number_or("laser_plane_tilt_deg", 0.0);
+      s.fault.stage_direction_deg = f.number_or("stage_direction_deg", 0.0);
+      s.fault.magnification_relative = f.number_or("magnification_relative", 0.0);
+      f.finish();
+    }
   } else {
     throw InputError(r.where("type") + ": unknown scan type '" + type +
                      "' (recorded or simulated)");

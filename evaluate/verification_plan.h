@@ -61,6 +61,17 @@ struct PlanArtefact {
 
 enum class ScanSource { kRecorded, kSimulated };
 
+// A fault of the simulated sensor (acquire/sim/sensor_fault.h applies it): the scan is
+// simulated with the faulted sensor and reconstructed with the nominal calibration (the truth
+// of the unfaulted sensor). Only for simulated scans; members optional in the file (default
+// 0), finite numbers here, their ranges checked where the fault is applied.
+struct PlanSensorFault {
+  double laser_plane_tilt_deg = 0.0;    // sheet rotated about its stripe line, degrees
+  double stage_direction_deg = 0.0;     // stage direction rotated about the same line, degrees
+  double magnification_relative = 0.0;  // camera scale × (1 + this)
+  bool given = false;                   // the plan has a "fault" member for this scan
+};
+
 struct PlanScan {
   std::string id;
   ScanSource source = ScanSource::kSimulated;
@@ -73,6 +84,9 @@ struct PlanScan {
   std::string sensor_config_path;
   std::string sensor_preset;
   std::uint64_t seed = 0;
+  // kSimulated: an optional simulated fault ("fault": {...}); a simulated scan with a fault
+  // and without its own `calibration` is reconstructed with the nominal truth calibration.
+  PlanSensorFault fault;
 };
 
 struct PlanCheck {

@@ -384,6 +384,8 @@ void provenance_section(std::ostringstream& s, const Json& p) {
 
 }  // namespace
 
+const char* report_css() { return kStyle; }
+
 std::string render_html(const Json& r, const ReportFigures& f) {
   std::ostringstream s;
   const std::string part = text(r["identification"]["part_id"]);

@@ -22,6 +22,10 @@ namespace tracemet::reports {
 
 [[nodiscard]] std::string render_html(const Json& report, const ReportFigures& figures);
 
+// The report stylesheet (screen and A4 print), shared by the verification report so that
+// both pages look alike.
+[[nodiscard]] const char* report_css();
+
 // Base64 (RFC 4648, with padding), for data: URIs.
 [[nodiscard]] std::string base64(const std::string& bytes);
 

@@ -24,6 +24,7 @@
 #include "reports/report_model.h"
 #include "tools/cli_args.h"
 #include "tools/commands.h"
+#include "tools/report_output.h"
 
 namespace tracemet::cli {
 
@@ -67,11 +68,10 @@ std::string pdf_browser(const std::string& cmd, PdfMode pdf) {
   return chromium;
 }
 
-// Writes report.json, report.html and (with `chromium`) report.pdf into `dir`: all of them or
-// none (the PDF is printed from a temporary copy of the HTML first). A report.pdf left from an
-// earlier report is removed when none is written, so the three never disagree. `shown_dir` is
-// where the files will be for the user (tracemet scan writes into its staging directory).
-// Returns the exit code of the verdict: 0 for pass / not evaluated, 1 otherwise.
+std::string absolute(const std::string& p) { return fs::absolute(p).lexically_normal().string(); }
+
+}  // namespace
+
 int write_report(const std::vector<std::string>& results, const reports::ReportContext& context,
                  const fs::path& dir, const std::string& chromium, const fs::path& shown_dir) {
   const Json report = reports::build_report(results, context);
@@ -115,28 +115,14 @@ int write_report(const std::vector<std::string>& results, const reports::ReportC
   return verdict == "pass" || verdict == "not_evaluated" ? 0 : 1;
 }
 
-// Runs with the working directory set to `dir` and restores it (tracemet scan writes its
-// intermediate files under names relative to its output directory, so that the results and
-// the report do not depend on where that directory is).
-class WorkingDirectory {
- public:
-  explicit WorkingDirectory(const fs::path& dir) : previous_(fs::current_path()) {
-    fs::current_path(dir);
-  }
-  ~WorkingDirectory() {
-    std::error_code ec;
-    fs::current_path(previous_, ec);
-  }
-  WorkingDirectory(const WorkingDirectory&) = delete;
-  WorkingDirectory& operator=(const WorkingDirectory&) = delete;
+WorkingDirectory::WorkingDirectory(const fs::path& dir) : previous_(fs::current_path()) {
+  fs::current_path(dir);
+}
 
- private:
-  fs::path previous_;
-};
-
-std::string absolute(const std::string& p) { return fs::absolute(p).lexically_normal().string(); }
-
-}  // namespace
+WorkingDirectory::~WorkingDirectory() {
+  std::error_code ec;
+  fs::current_path(previous_, ec);
+}
 
 int run_report(const std::vector<std::string>& args) {
   const std::string cmd = "report";

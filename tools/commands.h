@@ -17,5 +17,6 @@ int run_evaluate(const std::vector<std::string>& args);
 int run_align(const std::vector<std::string>& args);
 int run_report(const std::vector<std::string>& args);
 int run_scan(const std::vector<std::string>& args);
+int run_verify(const std::vector<std::string>& args);
 
 }  // namespace tracemet::cli

@@ -88,6 +88,13 @@ const std::vector<Command>& commands() {
                "      one shot: reconstruct, evaluate against the certificate (step artefact or\n"
                "      optical flat) and/or align to the CAD, and report, into the new DIR",
        tracemet::cli::run_scan},
+      {"verify", "verify PLAN.json --history HISTORY.sqlite --out DIR [--threads N]\n"
+                 "      runs every check of a verification plan (simulated or recorded scans,\n"
+                 "      step error and linearity against the plan's MPEs), appends one record\n"
+                 "      per check to the history and writes verification.json / .html with a\n"
+                 "      control chart per check and each scan's report, into the new DIR\n"
+                 "      (exit code 0 all pass, 1 any fails, 6 some inconclusive)",
+       tracemet::cli::run_verify},
   };
   return table;
 }
@@ -98,7 +105,7 @@ void print_help(std::FILE* to) {
   for (const auto& c : commands()) std::fprintf(to, "  tracemet %s\n\n", c.usage);
   std::fprintf(to,
                "exit codes: 0 ok, 1 verdict fail, 2 usage, 3 invalid input, 4 numerical "
-               "failure, 5 i/o error, 70 internal error\n");
+               "failure, 5 i/o error, 6 inconclusive (verify), 70 internal error\n");
 }
 
 }  // namespace

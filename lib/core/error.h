@@ -18,6 +18,9 @@ enum class ExitCode : int {
   kInvalidInput = 3,    // bad input file: format, field, value, consistency
   kNumerical = 4,       // degenerate geometry or no convergence on valid input
   kIo = 5,              // a file could not be read or written (missing, permission, disk)
+  // `tracemet verify`: no check failed, but some are inconclusive (U too large to prove
+  // conformity): distinct from 1 so that a nightly job can tell "drifted out" from "unproven".
+  kInconclusive = 6,
   kInternal = 70,       // a bug in tracemet: please report
 };
 

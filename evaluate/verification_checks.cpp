@@ -1,0 +1,166 @@
+#include "evaluate/verification_checks.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.h"
+
+namespace tracemet {
+
+namespace {
+
+// A result member read for the checks; the reader is not finished (the result has many more).
+JsonObjectReader reader(const Json& j, const std::string& where) {
+  if (!j.is_object()) throw InputError(where + ": expected an object");
+  return JsonObjectReader(j, where);
+}
+
+// A one-sided specification (a range or largest deviation, >= 0 by definition, zone [0, MPE]):
+// 0 is a natural bound, not a specification limit, so only the upper limit gets a guard band
+// (ISO 14253-1 for an upper specification limit). Decided against the mirrored zone
+// [−MPE, +MPE], which for a value >= 0 gives exactly pass ⇔ y + U <= MPE, fail ⇔ y − U > MPE;
+// the decision then states the real zone [0, MPE] and acceptance zone [0, MPE − U].
+ConformanceDecision decide_upper_limit(double value, double U, double upper, DecisionRule rule) {
+  ConformanceDecision d = decide_conformance(value, U, ToleranceZone{-upper, upper}, rule);
+  d.tolerance = ToleranceZone{0.0, upper};
+  d.acceptance_lower = 0.0;
+  return d;
+}
+
+CheckOutcome outcome(const PlanCheck& check, const std::string& plan_id,
+                     const std::string& check_id, const std::string& quantity, double value_mm,
+                     double U_mm, double k, const ToleranceZone& zone_mm, bool result_valid) {
+  CheckOutcome o;
+  o.plan_check_id = check.id;
+  o.kind = check.kind;
+  o.decision = zone_mm.lower == 0.0
+                   ? decide_upper_limit(value_mm, U_mm, zone_mm.upper, check.decision_rule)
+                   : decide_conformance(value_mm, U_mm, zone_mm, check.decision_rule);
+  o.reason = o.decision.reason;
+  if (!result_valid) {
+    // An invalid result is never a pass, nor proven to fail.
+    o.decision.verdict = Verdict::kInconclusive;
+    o.reason = "the step evaluation is not valid (its fit did not converge or a check failed): "
+               "no verdict from it";
+  }
+  HistoryRecord& r = o.record;
+  r.plan_id = plan_id;
+  r.check_id = check_id;
+  r.quantity = quantity;
+  r.value_mm = value_mm;
+  r.expanded_uncertainty_mm = U_mm;
+  r.coverage_factor = k;
+  r.mpe_zone_mm = zone_mm;
+  r.verdict = o.decision.verdict;
+  return o;
+}
+
+}  // namespace
+
+std::vector<CheckOutcome> step_check_outcomes(const Json& step_result, const PlanCheck& check,
+                                              const std::string& plan_id,
+                                              const std::string& where) {
+  JsonObjectReader result = reader(step_result, where);
+  const bool valid = reader(result.raw("summary"), result.where("summary")).boolean("valid");
+  const Json& steps = result.raw("steps");
+  if (!steps.is_array()) throw InputError(result.where("steps") + ": expected an array");
+  std::vector<CheckOutcome> out;
+
+  if (check.kind == CheckKind::kStepError) {
+    const ToleranceZone zone = check.tolerance;  // mm
+    for (const std::string& name : check.steps) {
+      const Json* found = nullptr;
+      for (const Json& s : steps)
+        if (s.is_object() && s.value("name", "") == name) found = &s;
+      if (!found)
+        throw InputError(result.where("steps") + ": no step '" + name + "' (check '" + check.id +
+                         "')");
+      const std::string w = result.where("steps") + "[" + name + "]";
+      JsonObjectReader s = reader(*found, w);
+      const double U = s.number("U_error_mm"), k = s.number("k_error");
+      CheckOutcome o = outcome(check, plan_id, check.id + "." + name, "step height error",
+                               s.number("error_mm"), U, k, zone, valid);
+      o.record.extras_json = Json(
+          {{"rule", to_string(check.decision_rule)},
+           {"en", s.number("en")},
+           {"certified_mm", s.number("certified_mm")},
+           {"height_mm", s.number("height_mm")},
+           {"acceptance_zone_mm", {o.decision.acceptance_lower, o.decision.acceptance_upper}},
+           {"reason", o.reason}})
+          .dump();
+      out.push_back(std::move(o));
+    }
+    return out;
+  }
+
+  if (check.kind != CheckKind::kLinearity)
+    throw InputError(where + ": check '" + check.id + "' of kind '" + to_string(check.kind) +
+                     "' is not derived from a step evaluation");
+  JsonObjectReader lin = reader(result.raw("linearity"), result.where("linearity"));
+  if (!lin.boolean("computed"))
+    throw NumericalError(where + ": check '" + check.id + "': the linearity was not computed (" +
+                         lin.string_or("reason", "no reason given") + ")");
+  const double full_scale_mm = lin.number("full_scale_mm");
+  const double max_deviation_mm = lin.number("max_deviation_mm");
+
+  // x = (0, C_1..C_n), y = (0, H_1..H_n) in the evaluation's order (steps = certificate order).
+  const int n = static_cast<int>(steps.size()) + 1;
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(n), y = Eigen::VectorXd::Zero(n);
+  std::vector<std::string> names;
+  for (int i = 1; i < n; ++i) {
+    JsonObjectReader s = reader(steps[i - 1], result.where("steps") + "[" + std::to_string(i - 1) + "]");
+    x(i) = s.number("certified_mm");
+    y(i) = s.number("height_mm");
+    names.push_back("error." + s.string("name"));
+  }
+  // The covariance of the errors E_1..E_n from the GUM result (E_0 = 0: the reference).
+  JsonObjectReader gum = reader(result.raw("gum"), result.where("gum"));
+  const std::vector<std::string> outputs = gum.strings("output_names");
+  const Eigen::MatrixXd v_out = gum.matrix("output_covariance");
+  if (v_out.rows() != static_cast<int>(outputs.size()) || v_out.cols() != v_out.rows())
+    throw InputError(gum.where("output_covariance") + ": expected a " +
+                     std::to_string(outputs.size()) + " x " + std::to_string(outputs.size()) +
+                     " matrix");
+  std::vector<int> index;
+  for (const auto& name : names) {
+    const auto it = std::find(outputs.begin(), outputs.end(), name);
+    if (it == outputs.end())
+      throw InputError(gum.where("output_names") + ": no output '" + name + "'");
+    index.push_back(static_cast<int>(it - outputs.begin()));
+  }
+  Eigen::MatrixXd v_e = Eigen::MatrixXd::Zero(n, n);
+  for (int i = 1; i < n; ++i)
+    for (int j = 1; j < n; ++j) v_e(i, j) = v_out(index[i - 1], index[j - 1]);
+  Eigen::MatrixXd design(n, 2);
+  design.col(0).setOnes();
+  design.col(1) = x;
+  const Eigen::MatrixXd hat =
+      design * (design.transpose() * design).ldlt().solve(design.transpose());
+  const Eigen::MatrixXd residual_map = Eigen::MatrixXd::Identity(n, n) - hat;
+  const Eigen::VectorXd deviation = residual_map * y;
+  const Eigen::MatrixXd v_dev = residual_map * v_e * residual_map.transpose();
+  int worst = 0;
+  deviation.cwiseAbs().maxCoeff(&worst);
+  const double u = std::sqrt(std::max(0.0, v_dev(worst, worst)));
+  const double mpe_mm = check.mpe / 100.0 * full_scale_mm;
+  const ToleranceZone zone{0.0, mpe_mm};
+  CheckOutcome o = outcome(check, plan_id, check.id, "linearity: largest deviation from the line",
+                           max_deviation_mm, kLinearityCoverageFactor * u,
+                           kLinearityCoverageFactor, zone, valid);
+  o.record.extras_json = Json(
+      {{"rule", to_string(check.decision_rule)},
+       {"linearity_percent", lin.number("linearity_percent")},
+       {"mpe_percent", check.mpe},
+       {"full_scale_mm", full_scale_mm},
+       {"slope", lin.number("slope")},
+       {"intercept_mm", lin.number("intercept_mm")},
+       {"worst_level_index", worst},
+       {"acceptance_zone_mm", {o.decision.acceptance_lower, o.decision.acceptance_upper}},
+       {"reason", o.reason}})
+      .dump();
+  out.push_back(std::move(o));
+  return out;
+}
+
+}  // namespace tracemet

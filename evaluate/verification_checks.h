@@ -1,0 +1,61 @@
+// The checks of a verification plan (evaluate/verification_plan.h) derived from a step
+// evaluation (evaluate/step_evaluation.h, the "result" member of a tracemet.step_evaluation/1
+// file): one outcome per history record, with its value, U, MPE zone and verdict under the
+// check's decision rule (evaluate/decision.h). Issue 8, `tracemet verify`.
+//
+//   step_error  one outcome per step of the check ("<id>.<step>"): value = error of indication
+//               E = H − C (mm), U = U(E) of the evaluation (fit, calibration, thermal and
+//               certificate terms), k of U(E); zone [−MPE, +MPE].
+//   linearity   one outcome ("<id>"): value = ΔY_max, the largest |deviation| of the measured
+//               heights from their least-squares line against the certified ones (seed 003
+//               eq 21), in mm; zone [0, mpe_percent/100 · FS] with FS the certified full scale;
+//               U = k·u(Δ_i*) at the level i* of the largest deviation, k = 2, with
+//               Cov(Δ) = (I − P) V_E (I − P)ᵀ: Δ = (I − P) y for the hat matrix P of the line
+//               fit over x = (0, C_1..C_n), and since (I − P) x = 0, Δ = (I − P)(y − x) =
+//               (I − P) E, so the covariance V_E of the errors (error.* outputs of the
+//               evaluation's GUM result, certificate included; E_0 = 0 for the reference level)
+//               propagates exactly, to first order in the certified values' uncertainty.
+//               The percentages go into extras_json. The zone is one-sided: 0 is the
+//               quantity's natural bound, so only the upper limit is guard-banded
+//               (pass ⇔ ΔY_max + U <= MPE, fail ⇔ ΔY_max − U > MPE).
+//
+// A result whose summary is not valid (the fit did not converge, ...) is never a pass: every
+// outcome of it is inconclusive, with the reason. The run fields of the records (run_id,
+// time_utc, scan_id, software) are left for the caller.
+//
+// Failure modes: InputError "<where>: <member>: ..." for a malformed or missing member (a
+// step of the check missing from the result); NumericalError naming the check for a
+// linearity the evaluation could not compute (fewer than 3 levels); InputError for a check
+// kind that is not derived from a step evaluation.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/json_reader.h"
+#include "evaluate/decision.h"
+#include "evaluate/verification_history.h"
+#include "evaluate/verification_plan.h"
+
+namespace tracemet {
+
+// Coverage factor of the linearity's U (normal distribution, p ≈ 95 %; the step errors carry
+// their own k from the evaluation).
+inline constexpr double kLinearityCoverageFactor = 2.0;
+
+struct CheckOutcome {
+  std::string plan_check_id;  // the plan check this outcome belongs to
+  CheckKind kind = CheckKind::kStepError;
+  HistoryRecord record;       // value, U, k, MPE zone (mm), verdict, quantity, extras
+  ConformanceDecision decision;
+  std::string reason;         // the decision's reason, or why the outcome is inconclusive
+};
+
+// The outcomes of `check` (step_error or linearity) from a step evaluation result.
+// `where` names the result in errors (e.g. the file).
+[[nodiscard]] std::vector<CheckOutcome> step_check_outcomes(const Json& step_result,
+                                                            const PlanCheck& check,
+                                                            const std::string& plan_id,
+                                                            const std::string& where);
+
+}  // namespace tracemet
