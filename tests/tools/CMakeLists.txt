@@ -15,3 +15,9 @@ add_dependencies(test_tools_budget_test tracemet)
 tracemet_add_test(tools budget_scan_test LABELS integration
   LIBS tracemet_sim tracemet_triangulate tracemet_io tracemet_core)
 add_dependencies(test_tools_budget_scan_test tracemet)
+# tracemet verify (issue 8): the default plan on the nominal simulated system, simulated sensor
+# faults, two concurrent runs on one history, bad input (~1 min; JSON Schema validation by
+# Debian python3-jsonschema).
+tracemet_add_test(tools verify_cli_test LABELS integration TIMEOUT 900
+  LIBS tracemet_verification tracemet_core)
+add_dependencies(test_tools_verify_cli_test tracemet)

@@ -1,0 +1,249 @@
+// `tracemet verify` end to end (issue 8): the shipped default plan on the nominal simulated
+// system, simulated sensor faults, two concurrent runs on one history, and bad input. The
+// report is validated against reports/schema/verification.schema.json (Debian
+// python3-jsonschema, as report_cli_test does); the history is read back through
+// evaluate/verification_history.h.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+
+#include "core/file_util.h"
+#include "core/json_reader.h"
+#include "evaluate/verification_history.h"
+#include "test_util.h"
+#include "tools/cli_run.h"
+
+namespace tracemet {
+namespace {
+
+namespace fs = std::filesystem;
+using test::run_tracemet;
+
+constexpr int kExitFail = 1, kExitInvalidInput = 3;
+
+fs::path scratch(const std::string& name) {
+  const fs::path d = test::binary_dir() / "test-scratch" / ("VerifyCli." + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+std::string source(const std::string& rel) { return (fs::path(TRACEMET_SOURCE_DIR) / rel).string(); }
+std::string certificate() { return source("artefacts/certificates/sim_step_master_20_50_100_300um.json"); }
+std::string q(const std::string& s) { return "'" + s + "'"; }
+
+std::string verify_args(const std::string& plan, const fs::path& history, const fs::path& out) {
+  return "verify " + q(plan) + " --history " + q(history.string()) + " --out " + q(out.string());
+}
+
+// "" when `file` validates against `schema` (JSON Schema 2020-12), else the validator's message.
+std::string schema_errors(const std::string& schema, const fs::path& file) {
+  const fs::path out = file.parent_path() / "schema-check.txt";
+  const std::string cmd =
+      "/usr/bin/python3 -c 'import json,sys,jsonschema; s=json.load(open(sys.argv[1])); "
+      "jsonschema.Draft202012Validator.check_schema(s); "
+      "errs=[e.json_path+\": \"+e.message for e in "
+      "jsonschema.Draft202012Validator(s).iter_errors(json.load(open(sys.argv[2])))]; "
+      "print(\"\\n\".join(errs[:20])); sys.exit(1 if errs else 0)' " +
+      q(schema) + " " + q(file.string()) + " >" + q(out.string()) + " 2>&1";
+  return std::system(cmd.c_str()) == 0 ? std::string() : read_file(out.string());
+}
+
+// A plan of the default step-master scan (preset default_step_master, seed 1) with `fault`
+// (a JSON object, "" for none) and `checks` (a JSON array).
+std::string write_plan(const fs::path& dir, const std::string& id, const std::string& fault,
+                       const std::string& checks) {
+  const std::string text =
+      "{\"schema\": \"tracemet.verification_plan/1\", \"id\": \"" + id +
+      "\", \"decision_rule\": \"iso14253_guard_banded\", \"artefacts\": {\"step_master\": "
+      "{\"certificate\": \"" + certificate() + "\"}}, \"scans\": {\"sim\": {\"type\": "
+      "\"simulated\", \"preset\": \"default_step_master\", \"seed\": 1" +
+      (fault.empty() ? "" : ", \"fault\": " + fault) + "}}, \"checks\": " + checks + "}";
+  const fs::path p = dir / (id + ".json");
+  write_file_atomic(p.string(), text);
+  return p.string();
+}
+
+// The checks of the shipped default plan: step error MPE 1 µm, linearity 0.1 % (their sources
+// are in artefacts/plans/default_step_master.json).
+constexpr const char* kDefaultChecks =
+    "[{\"id\": \"step_error\", \"kind\": \"step_error\", \"artefact\": \"step_master\", "
+    "\"scan\": \"sim\", \"steps\": \"all\", \"mpe_um\": 1.0}, {\"id\": \"linearity\", \"kind\": "
+    "\"linearity\", \"artefact\": \"step_master\", \"scan\": \"sim\", \"mpe_percent\": 0.1}]";
+
+Json check(const Json& verification, const std::string& id) {
+  for (const auto& c : verification["checks"])
+    if (c["check_id"] == id) return c;
+  ADD_FAILURE() << "no check " << id;
+  return Json();
+}
+
+TEST(VerifyCli, DefaultPlanPassesOnTheNominalSystemAndRecordsEveryCheck) {
+  const fs::path d = scratch("Default");
+  const auto r = run_tracemet(verify_args(source("artefacts/plans/default_step_master.json"),
+                                          d / "h.sqlite", d / "out"), d);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  const fs::path json = d / "out/verification.json";
+  EXPECT_EQ(schema_errors(source("reports/schema/verification.schema.json"), json), "");
+  const Json v = read_json_file(json.string());
+  EXPECT_EQ(v["overall"]["verdict"], "pass");
+  ASSERT_EQ(v["checks"].size(), 5u);  // step_error.L1..L4, linearity
+  for (const auto& c : v["checks"]) EXPECT_EQ(c["verdict"], "pass") << c["check_id"];
+  EXPECT_EQ(check(v, "step_error.L2")["mpe_zone_mm"], Json::array({-1e-3, 1e-3}));
+  // Linearity's zone: 0.1 % of the certified full scale (470 µm) = 0.47 µm.
+  EXPECT_NEAR(check(v, "linearity")["mpe_zone_mm"][1].get<double>(), 0.47e-3, 1e-12);
+
+  VerificationHistory h((d / "h.sqlite").string());
+  EXPECT_EQ(h.record_count(), 5);
+  const auto l4 = h.history("step_error.L4");
+  ASSERT_EQ(l4.size(), 1u);
+  EXPECT_EQ(l4[0].plan_id, "default_step_master");
+  EXPECT_EQ(l4[0].verdict, Verdict::kPass);
+  EXPECT_EQ(l4[0].value_mm, check(v, "step_error.L4")["value_mm"].get<double>());
+  EXPECT_EQ(l4[0].scan_id, v["scans"][0]["scan_id"]);
+  EXPECT_EQ(l4[0].software_version, std::string("tracemet ") + TRACEMET_VERSION);
+
+  // The per-scan report and the HTML with a chart per check.
+  EXPECT_EQ(schema_errors(source("reports/schema/report.schema.json"),
+                          d / "out/scans/sim_default/report.json"), "");
+  const std::string html = read_file((d / "out/verification.html").string());
+  for (const char* id : {"id=\"overall-verdict\"", "data-verdict=\"pass\"", "id=\"checks-table\"",
+                         "id=\"chart-step_error_L1\"", "id=\"chart-linearity\"",
+                         "default-src 'none'"})
+    EXPECT_NE(html.find(id), std::string::npos) << id;
+  EXPECT_EQ(html.find("<script"), std::string::npos);
+}
+
+// Laser sheet tilted by 0.5° about its stripe line: the triangulation angle changes and the
+// heights scale by ~1.5 % (measured: +6.9 µm on the 470 µm step, seed 1), far outside the
+// default plan's 1 µm.
+TEST(VerifyCli, TiltedLaserPlaneFailsTheStepErrorChecks) {
+  const fs::path d = scratch("LaserTilt");
+  const std::string plan = write_plan(d, "laser_tilt", "{\"laser_plane_tilt_deg\": 0.5}", kDefaultChecks);
+  const auto r = run_tracemet(verify_args(plan, d / "h.sqlite", d / "out"), d);
+  ASSERT_EQ(r.exit_code, kExitFail) << r.out << r.err;
+  const Json v = read_json_file((d / "out/verification.json").string());
+  EXPECT_EQ(v["overall"]["verdict"], "fail");
+  EXPECT_EQ(check(v, "step_error.L3")["verdict"], "fail");
+  EXPECT_EQ(check(v, "step_error.L4")["verdict"], "fail");
+  EXPECT_EQ(v["overall"]["failed"], Json::array({"step_error.L3", "step_error.L4"}));
+  EXPECT_EQ(v["scans"][0]["calibration"]["source"], "nominal truth (the unfaulted sensor)");
+  const std::string html = read_file((d / "out/verification.html").string());
+  EXPECT_NE(html.find("id=\"failed-checks\""), std::string::npos);
+  EXPECT_EQ(VerificationHistory((d / "h.sqlite").string()).record_count(), 5);
+}
+
+// Magnification off by 0.1 %: heights scale by 0.1 % (0.47 µm on the 470 µm step), inside
+// the default plan's 1 µm MPE, so a tighter plan for the largest step. Its MPE from the
+// nominal system (preset default_step_master, seed 1, `tracemet verify` of the default plan):
+// L4 error −0.155 µm with U(k=2) 0.126 µm, so |E| + U = 0.281 µm; the MPE is that rounded up
+// to 0.3 µm, the smallest that the nominal system passes under the guard-banded rule.
+// −0.1 % adds −0.47 µm (E ≈ −0.63 µm, E + U < −0.3 µm: fail). +0.1 % would partly cancel the
+// nominal −0.155 µm (E ≈ +0.32 µm, E − U < 0.3 µm: inconclusive), shown by the second run.
+constexpr const char* kTightL4Checks =
+    "[{\"id\": \"step_error\", \"kind\": \"step_error\", \"artefact\": \"step_master\", "
+    "\"scan\": \"sim\", \"steps\": [\"L4\"], \"mpe_um\": 0.3}]";
+
+TEST(VerifyCli, MagnificationErrorFailsTheTightStepCheck) {
+  const fs::path d = scratch("Magnification");
+  const std::string minus = write_plan(d, "mag_minus", "{\"magnification_relative\": -0.001}", kTightL4Checks);
+  const auto r = run_tracemet(verify_args(minus, d / "h.sqlite", d / "out"), d);
+  ASSERT_EQ(r.exit_code, kExitFail) << r.out << r.err;
+  Json v = read_json_file((d / "out/verification.json").string());
+  EXPECT_EQ(v["overall"]["failed"], Json::array({"step_error.L4"}));
+  EXPECT_LT(check(v, "step_error.L4")["value_mm"].get<double>(), -0.3e-3);
+
+  const std::string plus = write_plan(d, "mag_plus", "{\"magnification_relative\": 0.001}", kTightL4Checks);
+  const auto r2 = run_tracemet(verify_args(plus, d / "h.sqlite", d / "out2"), d);
+  constexpr int kExitInconclusive = 6;
+  ASSERT_EQ(r2.exit_code, kExitInconclusive) << r2.out << r2.err;
+  v = read_json_file((d / "out2/verification.json").string());
+  EXPECT_EQ(v["overall"]["inconclusive"], Json::array({"step_error.L4"}));
+}
+
+// Two runs at once on one history: both succeed (SQLite's lock serialises the appends) and the
+// database holds both runs' records.
+TEST(VerifyCli, ConcurrentRunsOnOneHistoryBothRecord) {
+  const fs::path d = scratch("Concurrent");
+  const std::string plan = write_plan(d, "concurrent", "", kTightL4Checks);
+  const std::string bin = test::tracemet_binary().string();
+  std::string cmd;
+  for (const char* n : {"a", "b"})
+    cmd += "(" + bin + " " + verify_args(plan, d / "h.sqlite", d / n) + " >" +
+           q((d / (std::string(n) + ".log")).string()) + " 2>&1; echo $? >" +
+           q((d / (std::string(n) + ".rc")).string()) + ") & ";
+  cmd += "wait";
+  ASSERT_EQ(std::system(("bash -c " + q(cmd)).c_str()), 0);
+  for (const char* n : {"a", "b"})
+    EXPECT_EQ(read_file((d / (std::string(n) + ".rc")).string()), "0\n")
+        << read_file((d / (std::string(n) + ".log")).string());
+  VerificationHistory h((d / "h.sqlite").string());
+  const auto records = h.history("step_error.L4", "concurrent");
+  ASSERT_EQ(records.size(), 2u);
+  EXPECT_NE(records[0].run_id, records[1].run_id);
+  EXPECT_EQ(h.integrity_check(), "ok");
+}
+
+// Bad input: exit code 3, the history's bytes unchanged, no DIR.
+TEST(VerifyCli, BadInputLeavesHistoryAndOutputUntouched) {
+  const fs::path d = scratch("BadInput");
+  // A valid history with one run in it, to prove it stays byte for byte.
+  const std::string good = write_plan(d, "good", "", kTightL4Checks);
+  ASSERT_EQ(run_tracemet(verify_args(good, d / "h.sqlite", d / "first"), d).exit_code, 0);
+  const std::string history_bytes = read_file((d / "h.sqlite").string());
+
+  const std::string missing_cert = d / "missing_cert.json";
+  write_file_atomic(missing_cert,
+                    "{\"schema\": \"tracemet.verification_plan/1\", \"id\": \"x\", "
+                    "\"decision_rule\": \"iso14253_guard_banded\", \"artefacts\": {\"m\": "
+                    "{\"certificate\": \"no_such_certificate.json\"}}, \"scans\": {\"s\": "
+                    "{\"type\": \"simulated\", \"preset\": \"default_step_master\", \"seed\": 1}}, "
+                    "\"checks\": [{\"kind\": \"linearity\", \"artefact\": \"m\", \"scan\": \"s\", "
+                    "\"mpe_percent\": 0.1}]}");
+  const std::string missing_scan = d / "missing_scan.json";
+  write_file_atomic(missing_scan,
+                    "{\"schema\": \"tracemet.verification_plan/1\", \"id\": \"x\", "
+                    "\"decision_rule\": \"iso14253_guard_banded\", \"artefacts\": {\"m\": "
+                    "{\"certificate\": \"" + certificate() + "\"}}, \"scans\": {\"s\": "
+                    "{\"type\": \"recorded\", \"dir\": \"no_such_scan\", \"calibration\": \"" +
+                    certificate() + "\"}}, \"checks\": [{\"kind\": \"linearity\", \"artefact\": "
+                    "\"m\", \"scan\": \"s\", \"mpe_percent\": 0.1}]}");
+  const std::string no_unit = write_plan(
+      d, "no_unit", "",
+      "[{\"kind\": \"step_error\", \"artefact\": \"step_master\", \"scan\": \"sim\", \"steps\": "
+      "\"all\", \"mpe\": 2.5}]");
+  const std::string flatness = write_plan(
+      d, "unsupported", "",
+      "[{\"kind\": \"linearity\", \"artefact\": \"step_master\", \"scan\": \"sim\", "
+      "\"mpe_percent\": 0.1}, {\"kind\": \"probing_form\", \"artefact\": \"step_master\", "
+      "\"scan\": \"sim\", \"mpe_um\": 1}]");
+  struct Case {
+    std::string plan, expect;
+  };
+  for (const Case& c : {Case{missing_cert, "no_such_certificate.json"},
+                        Case{missing_scan, "no_such_scan"}, Case{no_unit, "without a unit"}}) {
+    const auto r = run_tracemet(verify_args(c.plan, d / "h.sqlite", d / "out"), d);
+    EXPECT_EQ(r.exit_code, kExitInvalidInput) << c.plan << r.err;
+    EXPECT_NE(r.err.find(c.expect), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(d / "out")) << c.plan;
+    EXPECT_EQ(read_file((d / "h.sqlite").string()), history_bytes) << c.plan;
+  }
+  // A kind the pipeline cannot evaluate is named (exit 3, the plan's other checks not run).
+  const auto u = run_tracemet(verify_args(flatness, d / "h.sqlite", d / "out"), d);
+  EXPECT_EQ(u.exit_code, kExitInvalidInput) << u.err;
+  EXPECT_TRUE(u.err.find("probing_form") != std::string::npos) << u.err;
+  EXPECT_FALSE(fs::exists(d / "out"));
+
+  // A history file that is not a tracemet database.
+  const fs::path text = d / "not_a_history.sqlite";
+  write_file_atomic(text.string(), "ply\nformat ascii 1.0\nend_header\n");
+  const std::string text_bytes = read_file(text.string());
+  const auto r = run_tracemet(verify_args(good, text, d / "out"), d);
+  EXPECT_EQ(r.exit_code, kExitInvalidInput) << r.err;
+  EXPECT_EQ(read_file(text.string()), text_bytes);
+  EXPECT_FALSE(fs::exists(d / "out"));
+  EXPECT_EQ(read_file((d / "h.sqlite").string()), history_bytes);
+}
+
+}  // namespace
+}  // namespace tracemet
