@@ -47,18 +47,8 @@ std::string scan_args(const fs::path& scan, const fs::path& out) {
 
 // "" when `report` validates against the shipped schema, else the validator's message.
 std::string schema_errors(const fs::path& report) {
-  const fs::path schema = fs::path(TRACEMET_SOURCE_DIR) / "reports/schema/report.schema.json";
-  const fs::path out = report.parent_path() / "schema-check.txt";
-  const std::string cmd =
-      "/usr/bin/python3 -c 'import json,sys,jsonschema; s=json.load(open(sys.argv[1])); "
-      "jsonschema.Draft202012Validator.check_schema(s); "
-      "errs=[e.json_path+\": \"+e.message for e in "
-      "jsonschema.Draft202012Validator(s).iter_errors(json.load(open(sys.argv[2])))]; "
-      "print(\"\\n\".join(errs[:20])); sys.exit(1 if errs else 0)' " +
-      q(schema.string()) + " " + q(report.string()) + " >" + q(out.string()) + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  return status == 0 ? std::string() : read_file(out.string()) + " (exit status " +
-                                           std::to_string(status) + ")";
+  return test::json_schema_errors(fs::path(TRACEMET_SOURCE_DIR) / "reports/schema/report.schema.json",
+                                  report);
 }
 
 class ReportCli : public ::testing::Test {

@@ -34,4 +34,23 @@ inline RunResult run_tracemet(const std::string& args, const std::filesystem::pa
   return r;
 }
 
+// "" when the JSON `file` validates against `schema` (JSON Schema 2020-12, Debian
+// python3-jsonschema through /usr/bin/python3), else the validator's first messages. Writes
+// its output next to `file`.
+inline std::string json_schema_errors(const std::filesystem::path& schema,
+                                      const std::filesystem::path& file) {
+  auto q = [](const std::string& s) { return "'" + s + "'"; };
+  const std::filesystem::path out = file.parent_path() / "schema-check.txt";
+  const std::string cmd =
+      "/usr/bin/python3 -c 'import json,sys,jsonschema; s=json.load(open(sys.argv[1])); "
+      "jsonschema.Draft202012Validator.check_schema(s); "
+      "errs=[e.json_path+\": \"+e.message for e in "
+      "jsonschema.Draft202012Validator(s).iter_errors(json.load(open(sys.argv[2])))]; "
+      "print(\"\\n\".join(errs[:20])); sys.exit(1 if errs else 0)' " +
+      q(schema.string()) + " " + q(file.string()) + " >" + q(out.string()) + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  return status == 0 ? std::string()
+                     : read_file(out.string()) + " (exit status " + std::to_string(status) + ")";
+}
+
 }  // namespace tracemet::test

@@ -36,17 +36,8 @@ std::string verify_args(const std::string& plan, const fs::path& history, const 
   return "verify " + q(plan) + " --history " + q(history.string()) + " --out " + q(out.string());
 }
 
-// "" when `file` validates against `schema` (JSON Schema 2020-12), else the validator's message.
 std::string schema_errors(const std::string& schema, const fs::path& file) {
-  const fs::path out = file.parent_path() / "schema-check.txt";
-  const std::string cmd =
-      "/usr/bin/python3 -c 'import json,sys,jsonschema; s=json.load(open(sys.argv[1])); "
-      "jsonschema.Draft202012Validator.check_schema(s); "
-      "errs=[e.json_path+\": \"+e.message for e in "
-      "jsonschema.Draft202012Validator(s).iter_errors(json.load(open(sys.argv[2])))]; "
-      "print(\"\\n\".join(errs[:20])); sys.exit(1 if errs else 0)' " +
-      q(schema) + " " + q(file.string()) + " >" + q(out.string()) + " 2>&1";
-  return std::system(cmd.c_str()) == 0 ? std::string() : read_file(out.string());
+  return test::json_schema_errors(schema, file);
 }
 
 // A plan of the default step-master scan (preset default_step_master, seed 1) with `fault`
