@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include "core/error.h"
+#include "core/sha256.h"
 
 namespace tracemet::cli {
 
@@ -107,6 +108,22 @@ void check_output_path(const std::string& command, const std::string& output,
     if (is_inside(out, resolved(dir)))
       throw UsageError(command + ": the output " + output +
                        " must not be written inside the input directory " + dir);
+}
+
+std::vector<std::string> split_commas(const std::string& s) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = s.find(',', start);
+    out.push_back(s.substr(start, comma - start));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
+nlohmann::json file_json(const std::string& path) {
+  return {{"file", path}, {"sha256", sha256_file_hex(path)}};
 }
 
 }  // namespace tracemet::cli

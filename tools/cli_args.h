@@ -3,6 +3,7 @@
 #pragma once
 
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <string>
@@ -40,5 +41,12 @@ struct ParsedArgs {
 void check_output_path(const std::string& command, const std::string& output,
                        const std::vector<std::string>& inputs,
                        const std::vector<std::string>& input_dirs = {});
+
+// "a,b,c" → {"a", "b", "c"} (an option that lists files, e.g. --cad).
+[[nodiscard]] std::vector<std::string> split_commas(const std::string& s);
+
+// {"file": path, "sha256": ...} of an input file, as the results record their inputs. IoError if
+// it cannot be read.
+[[nodiscard]] nlohmann::json file_json(const std::string& path);
 
 }  // namespace tracemet::cli

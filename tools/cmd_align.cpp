@@ -30,22 +30,6 @@ namespace tracemet::cli {
 
 namespace {
 
-Json file_json(const std::string& path) {
-  return {{"file", path}, {"sha256", sha256_file_hex(path)}};
-}
-
-std::vector<std::string> split_commas(const std::string& s) {
-  std::vector<std::string> out;
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t comma = s.find(',', start);
-    out.push_back(s.substr(start, comma - start));
-    if (comma == std::string::npos) break;
-    start = comma + 1;
-  }
-  return out;
-}
-
 constexpr const char* kAlignmentSchema = "tracemet.alignment/1.1";
 constexpr const char* kPoseConvention =
     "cad_from_scan; covariance of [omega rad, delta_t mm] with R = Exp(omega) R0, "

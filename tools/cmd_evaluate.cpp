@@ -27,10 +27,6 @@ namespace tracemet::cli {
 
 namespace {
 
-Json file_json(const std::string& path) {
-  return {{"file", path}, {"sha256", sha256_file_hex(path)}};
-}
-
 int run_evaluate_step(const std::vector<std::string>& args) {
   const std::string cmd = "evaluate step";
   const ParsedArgs a = parse_args(cmd, args,

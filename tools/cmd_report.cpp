@@ -175,15 +175,8 @@ int run_scan(const std::vector<std::string>& args) {
   const std::string chromium = pdf_browser(cmd, pdf);
   std::string cad_abs;
   if (cad) {
-    std::string list;
-    std::size_t start = 0;
-    while (true) {
-      const std::size_t comma = cad->find(',', start);
-      list += (list.empty() ? "" : ",") + absolute(cad->substr(start, comma - start));
-      if (comma == std::string::npos) break;
-      start = comma + 1;
-    }
-    cad_abs = list;
+    for (const std::string& part : split_commas(*cad))
+      cad_abs += (cad_abs.empty() ? "" : ",") + absolute(part);
   }
 
   // Everything is made in a staging directory that becomes `out` only when the report is
