@@ -1,5 +1,5 @@
 add_library(tracemet_evaluate step_height.cpp artefact_certificate.cpp decision.cpp
-  parallel_planes.cpp step_evaluation.cpp
+  parallel_planes.cpp cloud_point_terms.cpp step_evaluation.cpp sphere_evaluation.cpp
   # Master-piece frame chain (seed 001 §4.2): 3-2-1 datum frames and eq 23, with covariances.
   uncertain_transform.cpp datum_frame.cpp frame_chain.cpp
   # CAD alignment and deviations (seed 004 §3.6.2); the AABB tree is in tracemet_evaluate_cgal.

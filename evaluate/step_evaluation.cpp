@@ -5,10 +5,9 @@
 #include <map>
 #include <sstream>
 
-#include "camera/camera.h"
 #include "core/error.h"
+#include "evaluate/cloud_point_terms.h"
 #include "triangulate/point_model.h"
-#include "triangulate/point_uncertainty.h"
 #include "uncertainty/input_set.h"
 #include "uncertainty/model.h"
 #include "uncertainty/uncertainty_json.h"
@@ -80,12 +79,6 @@ struct StepHeightModel {
     return true;
   }
 };
-
-double median_in_place(std::vector<double>& v) {
-  const std::size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  return v[mid];
-}
 
 }  // namespace
 
@@ -240,19 +233,13 @@ StepEvaluation evaluate_steps(const PointCloud& cloud, const ArtefactCertificate
     if (cert_levels[cert_of_level[j]].step >= 0) step_level[cert_levels[cert_of_level[j]].step] = j;
 
   // 4. Sensitivities: random covariance (propagated, Type A) and calibration Jacobian.
-  const bool has_ply_cov = cloud.has_covariance();
-  const bool has_sigma = cloud.sigma_px.size() == pts.size() && !pts.empty();
-  const bool has_uv = cloud.u.size() == pts.size() && cloud.v.size() == pts.size();
-  const bool calibration_term = sensor && sensor->covariance.size() > 0;
-  const bool need_cam_points = sensor && (calibration_term || (!has_ply_cov && has_sigma) || has_uv);
-  summary.random_source = has_ply_cov ? "ply_covariance"
-                          : (sensor && has_sigma) ? "sigma_px" : "none";
-  const int n_theta = calibration_term ? static_cast<int>(sensor->covariance.rows()) : 0;
+  CloudPointTerms terms(cloud, sensor);
+  const bool calibration_term = terms.calibration_term();
+  summary.random_source = terms.random_source();
+  const int n_theta = terms.calibration_parameters();
   Eigen::MatrixXd v_prop = Eigen::MatrixXd::Zero(K, K), v_a = Eigen::MatrixXd::Zero(K, K);
   Eigen::MatrixXd sens = Eigen::MatrixXd::Zero(K, n_theta);
-  Eigen::Matrix<double, 3, Eigen::Dynamic> g(3, K);
-  std::vector<double> mismatch;
-  std::size_t jacobian_failures = 0;
+  Eigen::Matrix<double, 3, Eigen::Dynamic> g(3, K), d_p_d_theta(3, n_theta);
   for (int j = 0; j < num_levels; ++j) {
     const double s2 = ev.levels[j].residual_variance_mm2;
     for (std::size_t t = 0; t < central[j].size(); ++t) {
@@ -263,51 +250,12 @@ StepEvaluation evaluate_steps(const PointCloud& cloud, const ArtefactCertificate
       for (int k = 0; k < K; ++k) g.col(k) = fit.height_gradient(step_level[k], reference, j, w, p);
       const Eigen::RowVectorXd gn = fit.normal.transpose() * g;
       v_a += s2 * gn.transpose() * gn;
-      Eigen::Matrix3d cov_i = Eigen::Matrix3d::Zero();
-      bool have_cov = false;
-      if (has_ply_cov) {
-        cov_i = unpack_covariance(cloud.covariance_mm2[i]);
-        have_cov = true;
-      }
-      if (need_cam_points) {
-        const Eigen::Vector3d& np = sensor->laser_plane_in_cam.normal;
-        const Eigen::Vector3d& nd = sensor->stage_direction_in_cam;
-        const double d = -(np.dot(p) + sensor->laser_plane_in_cam.d) / np.dot(nd);
-        const Eigen::Vector3d p_cam = p + d * nd;
-        if (has_uv) {
-          if (const auto uv = project(sensor->camera, p_cam))
-            mismatch.push_back((*uv - Eigen::Vector2d(cloud.u[i], cloud.v[i])).norm());
-        }
-        if (!has_ply_cov && has_sigma) {
-          have_cov = random_point_covariance_at(*sensor, p_cam, cloud.sigma_px[i], 0.0, &cov_i);
-          if (!have_cov) ++jacobian_failures;
-        }
-        if (calibration_term) {
-          const auto jac = point_jacobian_at(*sensor, p_cam, d, true);
-          if (!jac) {
-            ++jacobian_failures;
-          } else {
-            sens += g.transpose() * jac->d_p_d_sensor;
-          }
-        }
-      }
-      if (have_cov) v_prop += g.transpose() * cov_i * g;
+      Eigen::Matrix3d cov_i;
+      if (terms.random_covariance(i, &cov_i)) v_prop += g.transpose() * cov_i * g;
+      if (terms.calibration_jacobian(i, &d_p_d_theta)) sens += g.transpose() * d_p_d_theta;
     }
   }
-  if (jacobian_failures > 0)
-    throw NumericalError("step evaluation: " + std::to_string(jacobian_failures) +
-                         " fitted points cannot be differentiated with the calibration (they do "
-                         "not triangulate with it)");
-  if (!mismatch.empty()) {
-    summary.stripe_mismatch_px = median_in_place(mismatch);
-    if (summary.stripe_mismatch_px > options.max_stripe_mismatch_px)
-      throw InputError("step evaluation: the calibration '" + sensor->id +
-                       "' does not reproduce the cloud: its points re-project a median " +
-                       std::to_string(summary.stripe_mismatch_px) +
-                       " px from their recorded stripe positions (limit max_stripe_mismatch_px = " +
-                       std::to_string(options.max_stripe_mismatch_px) +
-                       "); give the calibration the cloud was reconstructed with");
-  }
+  summary.stripe_mismatch_px = terms.finish("step evaluation", options.max_stripe_mismatch_px);
   if (summary.random_source == "none")
     summary.warnings.push_back(
         "the cloud has no per-point covariance (and no sigma_px with a calibration): the random "

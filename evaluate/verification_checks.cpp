@@ -41,7 +41,7 @@ CheckOutcome outcome(const PlanCheck& check, const std::string& plan_id,
   if (!result_valid) {
     // An invalid result is never a pass, nor proven to fail.
     o.decision.verdict = Verdict::kInconclusive;
-    o.reason = "the step evaluation is not valid (its fit did not converge or a check failed): "
+    o.reason = "the evaluation is not valid (its fit did not converge or a check failed): "
                "no verdict from it";
   }
   HistoryRecord& r = o.record;
@@ -161,6 +161,36 @@ std::vector<CheckOutcome> step_check_outcomes(const Json& step_result, const Pla
       .dump();
   out.push_back(std::move(o));
   return out;
+}
+
+std::vector<CheckOutcome> sphere_check_outcomes(const Json& sphere_result, const PlanCheck& check,
+                                                const std::string& plan_id,
+                                                const std::string& where) {
+  const bool spacing = check.kind == CheckKind::kSphereSpacing;
+  if (!spacing && check.kind != CheckKind::kProbingSize)
+    throw InputError(where + ": check '" + check.id + "' of kind '" + to_string(check.kind) +
+                     "' is not derived from a sphere evaluation");
+  JsonObjectReader result = reader(sphere_result, where);
+  const bool valid = reader(result.raw("summary"), result.where("summary")).boolean("valid");
+  JsonObjectReader q = reader(result.raw("result"), result.where("result"));
+  const std::string expected = spacing ? "centre_distance" : "diameter";
+  if (q.string("quantity") != expected)
+    throw InputError(q.where("quantity") + ": is '" + q.string("quantity") + "', a " +
+                     to_string(check.kind) + " check needs a " + expected + " (the artefact is a " +
+                     (spacing ? "ball bar" : "sphere") + ")");
+  CheckOutcome o = outcome(check, plan_id, check.id,
+                           spacing ? "sphere-spacing error" : "probing size error",
+                           q.number("error_mm"), q.number("U_error_mm"), q.number("k_error"),
+                           check.tolerance, valid);
+  o.record.extras_json = Json({{"rule", to_string(check.decision_rule)},
+                               {"en", q.number("en")},
+                               {"certified_mm", q.number("certified_mm")},
+                               {expected + "_mm", q.number("value_mm")},
+                               {"acceptance_zone_mm",
+                                {o.decision.acceptance_lower, o.decision.acceptance_upper}},
+                               {"reason", o.reason}})
+                             .dump();
+  return {std::move(o)};
 }
 
 }  // namespace tracemet

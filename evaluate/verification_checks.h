@@ -19,6 +19,11 @@
 //               quantity's natural bound, so only the upper limit is guard-banded
 //               (pass ⇔ ΔY_max + U <= MPE, fail ⇔ ΔY_max − U > MPE).
 //
+//   sphere_spacing  one outcome ("<id>") from a sphere evaluation of a ball bar
+//               (evaluate/sphere_evaluation.h): value = SD = L − L_cert (mm), U = U(SD), zone
+//               [−MPE, +MPE] (VDI/VDE 2634-2 sphere-spacing error).
+//   probing_size    likewise from a sphere: value = PS = D − D_cert.
+//
 // A result whose summary is not valid (the fit did not converge, ...) is never a pass: every
 // outcome of it is inconclusive, with the reason. The run fields of the records (run_id,
 // time_utc, scan_id, software) are left for the caller.
@@ -26,7 +31,7 @@
 // Failure modes: InputError "<where>: <member>: ..." for a malformed or missing member (a
 // step of the check missing from the result); NumericalError naming the check for a
 // linearity the evaluation could not compute (fewer than 3 levels); InputError for a check
-// kind that is not derived from a step evaluation.
+// kind that is not derived from the evaluation given.
 #pragma once
 
 #include <string>
@@ -57,5 +62,12 @@ struct CheckOutcome {
                                                             const PlanCheck& check,
                                                             const std::string& plan_id,
                                                             const std::string& where);
+
+// The outcome of `check` (sphere_spacing or probing_size) from a sphere evaluation result (the
+// "result" member of a tracemet.sphere_evaluation/1 file).
+[[nodiscard]] std::vector<CheckOutcome> sphere_check_outcomes(const Json& sphere_result,
+                                                              const PlanCheck& check,
+                                                              const std::string& plan_id,
+                                                              const std::string& where);
 
 }  // namespace tracemet

@@ -197,7 +197,7 @@ std::string render_verification_html(const Json& r) {
 
   s << "<h2>Scans</h2><table id=\"scans-table\"><tr><th class=\"l\">scan</th><th class=\"l\">"
        "type</th><th class=\"l\">scan id</th><th class=\"l\">calibration</th><th class=\"l\">"
-       "fault</th><th class=\"l\">report</th></tr>";
+       "fault</th><th class=\"l\">evaluation / report</th></tr>";
   for (const auto& sc : r.at("scans")) {
     s << "<tr><td class=\"l\">" << h(sc.at("id").get<std::string>()) << "</td><td class=\"l\">"
       << h(sc.at("type").get<std::string>()) << "</td><td class=\"hash\">"
@@ -205,7 +205,10 @@ std::string render_verification_html(const Json& r) {
       << h(sc.at("calibration").at("file").get<std::string>()) << " ("
       << h(sc.at("calibration").at("source").get<std::string>()) << ")</td><td class=\"l\">"
       << (sc.at("fault").is_null() ? std::string("—") : h(sc.at("fault").dump()))
-      << "</td><td class=\"l\">" << h(sc.at("report").get<std::string>()) << "</td></tr>";
+      << "</td><td class=\"l\">"
+      << h(sc.at("report").is_null() ? sc.at("evaluation").get<std::string>()
+                                     : sc.at("report").get<std::string>())
+      << "</td></tr>";
   }
   s << "</table><h2>Plan</h2><p>" << h(plan.at("file").get<std::string>()) << " (SHA-256 "
     << h(plan.at("sha256").get<std::string>()) << "), default decision rule "

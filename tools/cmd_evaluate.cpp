@@ -6,10 +6,14 @@
 //   evaluate flatness CLOUD.ply [--outliers none|k_sigma] [--outlier-k K] [--mc-trials N]
 //       [--seed S] --out RESULT.json
 // (evaluate/flatness.h: least-squares and minimum-zone flatness, Monte Carlo uncertainty from
-// the cloud's per-point covariances).
+// the cloud's per-point covariances);
+//   evaluate spheres CLOUD.ply --artefact CERT.json [--calib CALIB.json] [--temperature C
+//       --u-temperature K] [--mpe-um X] [--decision-rule R] --out RESULT.json
+// (evaluate/sphere_evaluation.h: ball bar sphere-spacing error, sphere probing size error).
 #include <cmath>
 #include <cstdio>
 #include <optional>
+#include <set>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -17,6 +21,7 @@
 #include "core/sha256.h"
 #include "evaluate/artefact_certificate.h"
 #include "evaluate/flatness.h"
+#include "evaluate/sphere_evaluation.h"
 #include "evaluate/step_evaluation.h"
 #include "io/ply.h"
 #include "tools/cli_args.h"
@@ -27,54 +32,96 @@ namespace tracemet::cli {
 
 namespace {
 
+// What every evaluation against a certificate shares: CLOUD.ply, --artefact, --calib, --out,
+// the artefact temperature, the MPE and the decision rule; and the inputs read from them.
+struct CertificateEvaluation {
+  ParsedArgs args;
+  std::string cloud_path, cert_path, out;
+  std::optional<std::string> calib_path;
+  std::optional<double> temperature_c;
+  double u_temperature_k = 0.0;
+  std::optional<double> mpe_mm;
+  DecisionRule decision_rule = DecisionRule::kGuardBanded;
+
+  // Parses the shared options plus `extra_options`; checks the output path.
+  CertificateEvaluation(const std::string& cmd, const std::vector<std::string>& argv,
+                        std::set<std::string> extra_options)
+      : args(parse_args(cmd, argv, [&] {
+          extra_options.insert({"--artefact", "--calib", "--temperature", "--u-temperature",
+                                "--mpe-um", "--decision-rule", "--out"});
+          return extra_options;
+        }())) {
+    if (args.positional.size() != 1)
+      throw UsageError(cmd + ": expected one CLOUD.ply argument, got " +
+                       std::to_string(args.positional.size()));
+    cloud_path = args.positional[0];
+    cert_path = args.require(cmd, "--artefact");
+    out = args.require(cmd, "--out");
+    calib_path = args.get("--calib");
+    std::vector<std::string> inputs = {cloud_path, cert_path};
+    if (calib_path) inputs.push_back(*calib_path);
+    check_output_path(cmd, out, inputs);
+    if (args.get("--temperature").has_value() != args.get("--u-temperature").has_value())
+      throw UsageError(cmd + ": --temperature and --u-temperature go together");
+    if (auto t = args.get("--temperature")) {
+      temperature_c = parse_number(cmd, "--temperature", *t, -49.0, 99.0);
+      u_temperature_k =
+          parse_number(cmd, "--u-temperature", *args.get("--u-temperature"), 0.0, 100.0);
+    }
+    if (auto m = args.get("--mpe-um")) mpe_mm = parse_number(cmd, "--mpe-um", *m, 1e-6, 1e6) * 1e-3;
+    if (auto r = args.get("--decision-rule"))
+      decision_rule = parse_decision_rule(*r, cmd + ": --decision-rule");
+  }
+  template <typename Options>
+  void set(Options& o) const {
+    o.temperature_c = temperature_c;
+    o.u_temperature_k = u_temperature_k;
+    o.mpe_mm = mpe_mm;
+    o.decision_rule = decision_rule;
+  }
+  [[nodiscard]] ArtefactCertificate certificate() const { return read_artefact_certificate(cert_path); }
+  [[nodiscard]] std::optional<SheetOfLightSensor> sensor() const {
+    if (!calib_path) return std::nullopt;
+    return read_sensor_calibration(*calib_path);
+  }
+  [[nodiscard]] PointCloud cloud() const { return read_ply(cloud_path); }
+  // Prints the warnings and the verdict; the exit code: 1 unless the verdict is pass (not proven
+  // to conform: fail or inconclusive; the file says which), 0 without one.
+  [[nodiscard]] int finish(const std::vector<std::string>& warnings,
+                           const std::optional<Verdict>& verdict) const {
+    for (const auto& w : warnings) std::printf("warning: %s\n", w.c_str());
+    if (!verdict) return 0;
+    std::printf("verdict: %s (%s, MPE %.3f um)\n", to_string(*verdict).c_str(),
+                to_string(decision_rule).c_str(), *mpe_mm * 1e3);
+    return *verdict == Verdict::kPass ? 0 : static_cast<int>(ExitCode::kFailure);
+  }
+  // The result file: schema, software, the inputs with their hashes, the result.
+  void write(const std::string& schema, Json result) const {
+    const Json doc = {{"schema", schema},
+                      {"software", std::string("tracemet ") + TRACEMET_VERSION},
+                      {"cloud", file_json(cloud_path)},
+                      {"artefact", file_json(cert_path)},
+                      {"calibration", calib_path ? file_json(*calib_path) : Json(nullptr)},
+                      {"result", std::move(result)}};
+    write_file_atomic(out, dump_json(doc));
+  }
+};
+
 int run_evaluate_step(const std::vector<std::string>& args) {
   const std::string cmd = "evaluate step";
-  const ParsedArgs a = parse_args(cmd, args,
-                                  {"--artefact", "--calib", "--temperature", "--u-temperature",
-                                   "--mpe-um", "--decision-rule", "--edge-band", "--loss", "--out"});
-  if (a.positional.size() != 1)
-    throw UsageError(cmd + ": expected one CLOUD.ply argument, got " +
-                     std::to_string(a.positional.size()));
-  const std::string cloud_path = a.positional[0];
-  const std::string cert_path = a.require(cmd, "--artefact");
-  const std::string out = a.require(cmd, "--out");
-  const std::optional<std::string> calib_path = a.get("--calib");
-  std::vector<std::string> inputs = {cloud_path, cert_path};
-  if (calib_path) inputs.push_back(*calib_path);
-  check_output_path(cmd, out, inputs);
-
+  const CertificateEvaluation e(cmd, args, {"--edge-band", "--loss"});
   StepEvaluationOptions options;
-  if (a.get("--temperature").has_value() != a.get("--u-temperature").has_value())
-    throw UsageError(cmd + ": --temperature and --u-temperature go together");
-  if (auto t = a.get("--temperature")) {
-    options.temperature_c = parse_number(cmd, "--temperature", *t, -49.0, 99.0);
-    options.u_temperature_k = parse_number(cmd, "--u-temperature", *a.get("--u-temperature"),
-                                           0.0, 100.0);
-  }
-  if (auto m = a.get("--mpe-um")) options.mpe_mm = parse_number(cmd, "--mpe-um", *m, 1e-6, 1e6) * 1e-3;
-  if (auto r = a.get("--decision-rule"))
-    options.decision_rule = parse_decision_rule(*r, cmd + ": --decision-rule");
-  if (auto e = a.get("--edge-band"))
-    options.edge_band_fraction = parse_number(cmd, "--edge-band", *e, 0.0, 0.49);
-  if (auto l = a.get("--loss")) {
+  e.set(options);
+  if (auto b = e.args.get("--edge-band"))
+    options.edge_band_fraction = parse_number(cmd, "--edge-band", *b, 0.0, 0.49);
+  if (auto l = e.args.get("--loss")) {
     options.fit.loss = parse_robust_loss(*l, cmd + ": --loss");
     if (options.fit.loss == RobustLoss::kHuber) options.fit.tuning_constant = 1.345;
   }
-
-  const ArtefactCertificate certificate = read_artefact_certificate(cert_path);
-  std::optional<SheetOfLightSensor> sensor;
-  if (calib_path) sensor = read_sensor_calibration(*calib_path);
-  const PointCloud cloud = read_ply(cloud_path);
+  const std::optional<SheetOfLightSensor> sensor = e.sensor();
   const StepEvaluation ev =
-      evaluate_steps(cloud, certificate, sensor ? &*sensor : nullptr, options);
-
-  const Json result = {{"schema", "tracemet.step_evaluation/1"},
-                       {"software", std::string("tracemet ") + TRACEMET_VERSION},
-                       {"cloud", file_json(cloud_path)},
-                       {"artefact", file_json(cert_path)},
-                       {"calibration", calib_path ? file_json(*calib_path) : Json(nullptr)},
-                       {"result", to_json(ev)}};
-  write_file_atomic(out, dump_json(result));
+      evaluate_steps(e.cloud(), e.certificate(), sensor ? &*sensor : nullptr, options);
+  e.write("tracemet.step_evaluation/1", to_json(ev));
 
   std::printf("artefact %s (certificate %s), reference level %s\n", ev.certificate_id.c_str(),
               ev.certificate_number.c_str(), ev.reference_level.c_str());
@@ -92,14 +139,7 @@ int run_evaluate_step(const std::vector<std::string>& args) {
   if (ev.linearity.computed)
     std::printf("linearity %.4f %% of FS %.3f um (seed 003 eq 21)\n",
                 ev.linearity.linearity_percent, ev.linearity.full_scale_mm * 1e3);
-  for (const auto& w : ev.summary.warnings) std::printf("warning: %s\n", w.c_str());
-  if (ev.summary.verdict) {
-    std::printf("verdict: %s (%s, MPE %.3f um)\n", to_string(*ev.summary.verdict).c_str(),
-                to_string(options.decision_rule).c_str(), *options.mpe_mm * 1e3);
-    // Not proven to conform (fail or inconclusive): exit code 1; the file says which.
-    if (*ev.summary.verdict != Verdict::kPass) return static_cast<int>(ExitCode::kFailure);
-  }
-  return 0;
+  return e.finish(ev.summary.warnings, ev.summary.verdict);
 }
 
 int run_evaluate_flatness(const std::vector<std::string>& args) {
@@ -167,14 +207,40 @@ int run_evaluate_flatness(const std::vector<std::string>& args) {
   return 0;
 }
 
+int run_evaluate_spheres(const std::vector<std::string>& args) {
+  const CertificateEvaluation e("evaluate spheres", args, {});
+  SphereEvaluationOptions options;
+  e.set(options);
+  const std::optional<SheetOfLightSensor> sensor = e.sensor();
+  const SphereEvaluation ev =
+      evaluate_spheres(e.cloud(), e.certificate(), sensor ? &*sensor : nullptr, options);
+  e.write("tracemet.sphere_evaluation/1", to_json(ev));
+
+  std::printf("artefact %s (certificate %s, %s)\n", ev.certificate_id.c_str(),
+              ev.certificate_number.c_str(), to_string(ev.artefact_type).c_str());
+  for (const EvaluatedSphere& s : ev.spheres)
+    std::printf("sphere %-6s centre (%.4f, %.4f, %.4f) mm  D %.4f mm  U %.3f um  points %zu  "
+                "RMS %.3f um\n",
+                s.name.c_str(), s.centre_mm.x(), s.centre_mm.y(), s.centre_mm.z(), s.diameter_mm,
+                s.U_diameter_mm * 1e3, s.points, s.residual_rms_mm * 1e3);
+  const EvaluatedSphereQuantity& q = ev.result;
+  std::printf("%s %.4f mm (certified %.4f mm)  %s %+.3f um  U %.3f um (k %.2f)  E_n %.2f  %s\n",
+              q.quantity.c_str(), q.value_mm, q.certified_mm, q.error_name.c_str(),
+              q.error_mm * 1e3, q.U_error_mm * 1e3, q.k_error, q.en,
+              q.decision ? to_string(q.decision->verdict).c_str() : "-");
+  return e.finish(ev.summary.warnings, ev.summary.verdict);
+}
+
 }  // namespace
 
 int run_evaluate(const std::vector<std::string>& args) {
-  if (args.empty()) throw UsageError("evaluate: expected a measurement: step or flatness");
+  if (args.empty()) throw UsageError("evaluate: expected a measurement: step, flatness or spheres");
   const std::vector<std::string> rest(args.begin() + 1, args.end());
   if (args[0] == "step") return run_evaluate_step(rest);
   if (args[0] == "flatness") return run_evaluate_flatness(rest);
-  throw UsageError("evaluate: unknown measurement '" + args[0] + "' (known: step, flatness)");
+  if (args[0] == "spheres") return run_evaluate_spheres(rest);
+  throw UsageError("evaluate: unknown measurement '" + args[0] +
+                   "' (known: step, flatness, spheres)");
 }
 
 }  // namespace tracemet::cli

@@ -6,7 +6,8 @@
 //   verification.json / verification.html   the run's checks with their control charts
 //   scans/<id>/scan/                         a simulated scan (recorded scans stay where they are)
 //   scans/<id>/nominal_calibration.json      with a simulated fault: the unfaulted sensor's truth
-//   scans/<id>/cloud.ply, cloud.json, steps.json, report.json, report.html   per scan
+//   scans/<id>/cloud.ply, cloud.json, steps.json, report.json, report.html   per step scan
+//   scans/<id>/cloud.ply, cloud.json, spheres.json                         per ball bar / sphere
 // The per-scan files are made with the scan's directory as working directory and named relative
 // to it, as `tracemet scan` does, so that they stay valid after the rename.
 //
@@ -55,7 +56,7 @@ std::string absolute(const std::string& p) { return fs::absolute(p).lexically_no
 // What one scan of the plan is checked for, prepared before anything runs.
 struct ScanJob {
   const PlanScan* scan = nullptr;
-  const PlanArtefact* artefact = nullptr;   // the one step artefact its checks use
+  const PlanArtefact* artefact = nullptr;   // the one artefact its checks use
   std::vector<const PlanCheck*> checks;     // in plan order
   std::string where;                        // "<plan>: scans.<id>" for messages
   sim::SimConfig nominal, simulated;        // kSimulated: the config, and with the fault
@@ -64,7 +65,10 @@ struct ScanJob {
 };
 
 // The checks this program can evaluate today; the others are named in an error before any work.
-bool supported(CheckKind kind) { return kind == CheckKind::kStepError || kind == CheckKind::kLinearity; }
+bool supported(CheckKind kind) {
+  return kind == CheckKind::kStepError || kind == CheckKind::kLinearity ||
+         kind == CheckKind::kSphereSpacing;
+}
 
 std::vector<ScanJob> prepare_jobs(const VerificationPlan& plan) {
   for (std::size_t i = 0; i < plan.checks.size(); ++i) {
@@ -73,7 +77,8 @@ std::vector<ScanJob> prepare_jobs(const VerificationPlan& plan) {
       throw InputError(plan.path + ": checks[" + std::to_string(i) + "] ('" + c.id + "'): kind '" +
                        to_string(c.kind) +
                        "' cannot be evaluated by tracemet verify yet (it evaluates step_error and "
-                       "linearity on step artefacts); remove the check or run it by hand");
+                       "linearity on step artefacts and sphere_spacing on ball bars); remove the "
+                       "check or run it by hand");
   }
   std::vector<ScanJob> jobs;
   for (const PlanScan& s : plan.scans) {
@@ -117,11 +122,11 @@ void check_history(const std::string& path) {
   const VerificationHistory history(path, options);
 }
 
-// The first step_error check of a scan gives the per-scan evaluation its MPE and rule (the
-// per-scan report's verdicts); every check's own verdict is decided from its own MPE.
+// The first step_error (sphere_spacing) check of a scan gives the per-scan evaluation its MPE
+// and rule (the per-scan verdicts); every check's own verdict is decided from its own MPE.
 const PlanCheck* report_check(const ScanJob& job) {
   for (const PlanCheck* c : job.checks)
-    if (c->kind == CheckKind::kStepError) return c;
+    if (c->kind == CheckKind::kStepError || c->kind == CheckKind::kSphereSpacing) return c;
   return nullptr;
 }
 
@@ -210,21 +215,30 @@ ScanOutcome run_scan_job(const ScanJob& job, const VerificationPlan& plan, const
                                   "cloud.ply"};
   if (threads) rec.insert(rec.end(), {"--threads", *threads});
   step("reconstruct", rec, run_reconstruct);
-  std::vector<std::string> ev = {"evaluate", "step", "cloud.ply", "--artefact",
-                                 absolute(job.artefact->certificate_path), "--calib", calibration,
-                                 "--out", "steps.json"};
+  // Step artefacts: evaluate step and the per-scan report; ball bars: evaluate spheres (the
+  // report module has no section for sphere results yet).
+  const bool step_artefact = job.artefact->certificate.is_step_artefact();
+  const std::string evaluation = step_artefact ? "steps.json" : "spheres.json";
+  std::vector<std::string> ev = {"evaluate", step_artefact ? "step" : "spheres", "cloud.ply",
+                                 "--artefact", absolute(job.artefact->certificate_path),
+                                 "--calib", calibration, "--out", evaluation};
   if (const PlanCheck* c = report_check(job))
     ev.insert(ev.end(), {"--mpe-um", mm_arg(c->mpe), "--decision-rule", to_string(c->decision_rule)});
-  step("evaluate step", ev, run_evaluate);  // its exit code 1 (not all pass) is the checks' business
-  std::printf("== [%s] report\n", s.id.c_str());
-  write_report({"steps.json"}, context, ".", "", fs::path(shown_dir));
+  // Its exit code 1 (not all pass) is the checks' business.
+  step(step_artefact ? "evaluate step" : "evaluate spheres", ev, run_evaluate);
+  if (step_artefact) {
+    std::printf("== [%s] report\n", s.id.c_str());
+    write_report({"steps.json"}, context, ".", "", fs::path(shown_dir));
+  }
 
-  const Json result = read_json_file("steps.json");
+  const Json result = read_json_file(evaluation);
   ScanOutcome out;
   const std::string scan_id = sha256_file_hex((fs::path(scan_path) / "scan.json").string());
   for (const PlanCheck* c : job.checks)
-    for (CheckOutcome& o : step_check_outcomes(result.at("result"), *c, plan.id,
-                                               shown_dir + "/steps.json")) {
+    for (CheckOutcome& o :
+         step_artefact
+             ? step_check_outcomes(result.at("result"), *c, plan.id, shown_dir + "/steps.json")
+             : sphere_check_outcomes(result.at("result"), *c, plan.id, shown_dir + "/spheres.json")) {
       o.record.scan_id = scan_id;
       out.outcomes.push_back(std::move(o));
     }
@@ -236,8 +250,8 @@ ScanOutcome run_scan_job(const ScanJob& job, const VerificationPlan& plan, const
                                                                                  : calibration},
       {"sha256", sha256_file_hex(calibration)},
       {"source", calibration_source}};
-  info["evaluation"] = rel + "steps.json";
-  info["report"] = rel + "report.json";
+  info["evaluation"] = rel + evaluation;
+  info["report"] = step_artefact ? Json(rel + "report.json") : Json(nullptr);
   info["artefact"] = job.artefact->id;
   out.info = std::move(info);
   return out;

@@ -60,7 +60,12 @@ const std::vector<Command>& commands() {
                    "  evaluate flatness CLOUD.ply --out RESULT.json [--outliers none|k_sigma]\n"
                    "      [--outlier-k K] [--mc-trials N] [--seed S]\n"
                    "      least-squares and minimum-zone flatness, Monte Carlo uncertainty from the\n"
-                   "      cloud's per-point covariances (the noise bias of the PV is reported)",
+                   "      cloud's per-point covariances (the noise bias of the PV is reported)\n"
+                   "  evaluate spheres CLOUD.ply --artefact CERT.json --out RESULT.json\n"
+                   "      [--calib CALIB.json] [--temperature C --u-temperature K] [--mpe-um X]\n"
+                   "      [--decision-rule R]\n"
+                   "      a ball bar's sphere-spacing error or a sphere's probing size error\n"
+                   "      (VDI/VDE 2634-2) with its GUM uncertainty, E_n and verdict",
        tracemet::cli::run_evaluate},
       {"align", "align CLOUD --cad MESH[,MESH...] --out RESULT.json [--init POSE.json]\n"
                 "      [--datums DATUMS.json [--alignment best-fit|datums]]\n"

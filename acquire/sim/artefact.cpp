@@ -23,6 +23,8 @@ std::string to_string(ArtefactType type) {
       return "flat";
     case ArtefactType::kSphere:
       return "sphere";
+    case ArtefactType::kBallBar:
+      return "ball_bar";
     case ArtefactType::kMesh:
       return "mesh";
   }
@@ -72,6 +74,13 @@ void ArtefactConfig::validate(const std::string& where) const {
               field(where, "plate_half_size_mm"), "must be >= 0 (0 = no plate)");
       if (sphere.plate_half_size_mm > 0.0) pos(sphere.plate_thickness_mm, "plate_thickness_mm");
       break;
+    case ArtefactType::kBallBar:
+      pos(ball_bar.radius_mm, "radius_mm");
+      require(ball_bar.centre_a_mm.allFinite(), field(where, "centre_a_mm"), "must be finite");
+      require(ball_bar.centre_b_mm.allFinite(), field(where, "centre_b_mm"), "must be finite");
+      require(ball_bar.centre_distance_mm() > 2.0 * ball_bar.radius_mm, field(where, "centre_b_mm"),
+              "the balls overlap: the centre distance must exceed the diameter");
+      break;
     case ArtefactType::kMesh:
       require(!mesh.path.empty(), field(where, "path"), "must name an STL or PLY file");
       require(std::isfinite(mesh.scale) && mesh.scale > 0.0, field(where, "scale"),
@@ -100,6 +109,11 @@ Json to_json(const ArtefactConfig& c) {
       j["plate_half_size_mm"] = c.sphere.plate_half_size_mm;
       j["plate_thickness_mm"] = c.sphere.plate_thickness_mm;
       break;
+    case ArtefactType::kBallBar:
+      j["radius_mm"] = c.ball_bar.radius_mm;
+      j["centre_a_mm"] = to_json(c.ball_bar.centre_a_mm);
+      j["centre_b_mm"] = to_json(c.ball_bar.centre_b_mm);
+      break;
     case ArtefactType::kMesh:
       j["path"] = c.mesh.path;
       j["scale"] = c.mesh.scale;
@@ -118,11 +132,13 @@ ArtefactConfig artefact_config_from_json(const Json& json, const std::string& wh
     c.type = ArtefactType::kFlat;
   } else if (type == "sphere") {
     c.type = ArtefactType::kSphere;
+  } else if (type == "ball_bar") {
+    c.type = ArtefactType::kBallBar;
   } else if (type == "mesh") {
     c.type = ArtefactType::kMesh;
   } else {
     throw InputError(r.where("type") + ": unknown artefact type '" + type +
-                     "' (known: step_master, flat, sphere, mesh)");
+                     "' (known: step_master, flat, sphere, ball_bar, mesh)");
   }
   c.id = r.string("id");
   switch (c.type) {
@@ -143,6 +159,11 @@ ArtefactConfig artefact_config_from_json(const Json& json, const std::string& wh
       c.sphere.plate_half_size_mm = r.number("plate_half_size_mm");
       c.sphere.plate_thickness_mm = r.number("plate_thickness_mm");
       break;
+    case ArtefactType::kBallBar:
+      c.ball_bar.radius_mm = r.number("radius_mm");
+      c.ball_bar.centre_a_mm = r.vector3("centre_a_mm");
+      c.ball_bar.centre_b_mm = r.vector3("centre_b_mm");
+      break;
     case ArtefactType::kMesh:
       c.mesh.path = r.string("path");
       c.mesh.scale = r.number_or("scale", 1.0);
@@ -162,6 +183,8 @@ std::unique_ptr<Artefact> make_artefact(const ArtefactConfig& config) {
       return std::make_unique<OpticalFlat>(config.flat);
     case ArtefactType::kSphere:
       return std::make_unique<SphereArtefact>(config.sphere);
+    case ArtefactType::kBallBar:
+      return std::make_unique<BallBarArtefact>(config.ball_bar);
     case ArtefactType::kMesh:
       return load_mesh_artefact(config.mesh);
   }

@@ -18,6 +18,9 @@
 //  "sphere"       a sphere of radius_mm centred at (0, 0, centre_z_mm), optionally standing on
 //                 a square plate |x|, |y| <= plate_half_size_mm, z in [-plate_thickness_mm, 0]
 //                 (plate_half_size_mm = 0: no plate).
+//  "ball_bar"     two balls of radius_mm centred at centre_a_mm and centre_b_mm (artefact
+//                 frame; VDI/VDE 2634-2's sphere-spacing artefact). The bar that holds them is
+//                 not modelled: it lies behind the balls, out of the sheet and the view.
 //  "mesh"         a triangle mesh from an STL (binary or ASCII) or PLY file (path, relative
 //                 paths resolved against the current directory or the config file's directory
 //                 by sim_config_from_file), scaled by scale (file units -> mm). Ray casting by
@@ -78,7 +81,7 @@ class Artefact {
   [[nodiscard]] virtual Json truth_json() const = 0;
 };
 
-enum class ArtefactType { kStepMaster, kFlat, kSphere, kMesh };
+enum class ArtefactType { kStepMaster, kFlat, kSphere, kBallBar, kMesh };
 [[nodiscard]] std::string to_string(ArtefactType type);
 
 struct StepMasterParams {
@@ -101,6 +104,13 @@ struct SphereParams {
   double plate_thickness_mm = 2.0;  // > 0 when there is a plate
 };
 
+struct BallBarParams {
+  double radius_mm = 1.0;
+  Eigen::Vector3d centre_a_mm = Eigen::Vector3d(0.0, -3.0, 0.0);
+  Eigen::Vector3d centre_b_mm = Eigen::Vector3d(6.0, 3.0, 2.5);
+  [[nodiscard]] double centre_distance_mm() const { return (centre_b_mm - centre_a_mm).norm(); }
+};
+
 struct MeshParams {
   std::string path;    // STL (binary/ASCII) or PLY
   double scale = 1.0;  // file units -> mm
@@ -112,6 +122,7 @@ struct ArtefactConfig {
   StepMasterParams step_master;
   FlatParams flat;
   SphereParams sphere;
+  BallBarParams ball_bar;
   MeshParams mesh;
 
   // InputError "<where>.<field>: ..." for an invalid parameter of the selected type.

@@ -407,13 +407,37 @@ SimConfig default_sim_config() {
 }
 
 const std::vector<std::string>& preset_names() {
-  static const std::vector<std::string> names = {"default_step_master", "flat_noise_free_16bit",
-                                                 "pinhole_step_master", "scheimpflug_step_master"};
+  static const std::vector<std::string> names = {"default_step_master", "default_ball_bar",
+                                                 "flat_noise_free_16bit", "pinhole_step_master",
+                                                 "scheimpflug_step_master"};
   return names;
 }
 
 SimConfig preset_sim_config(const std::string& name) {
   if (name == "default_step_master") return default_sim_config();
+  if (name == "default_ball_bar") {
+    // The same sensor on a ball bar inclined in all three axes, so that a length error from the
+    // lateral scale (u), the depth scale (v) or the stage direction (a shear along the scan)
+    // shows in the centre distance (VDI/VDE 2634-2 sphere spacing). A taller ROI than the step
+    // master's covers the bar's 4.5 mm of depth (62.6 rows per mm of height).
+    SimConfig c = telecentric_base();
+    const SeedGeometry g = seed000_geometry();
+    c.artefact = ArtefactConfig{};
+    c.artefact.type = ArtefactType::kBallBar;
+    c.artefact.id = "virtual-ball-bar-8.85mm";
+    c.artefact.ball_bar = BallBarParams{};  // r = 1 mm at (0, -3, 0) and (6, 3, 2.5) mm
+    Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+    t.linear() = g.cam_R_artefact;
+    const Eigen::Vector3d middle =
+        0.5 * (c.artefact.ball_bar.centre_a_mm + c.artefact.ball_bar.centre_b_mm);
+    t.translation() = -(g.cam_R_artefact * middle);  // the bar's middle on the camera origin
+    c.cam_from_artefact = t;
+    c.roi = Roi{716, 860, 1024, 320};
+    c.stage.pitch_mm = 0.02;  // 20 µm: ~50 profiles across each ball
+    c.stage.frames = 0;       // automatic: both balls plus the margin
+    c.stage.auto_margin_mm = 0.1;
+    return c;
+  }
   if (name == "pinhole_step_master") return pinhole_base(false);
   if (name == "scheimpflug_step_master") return pinhole_base(true);
   if (name == "flat_noise_free_16bit") {
@@ -443,8 +467,8 @@ SimConfig preset_sim_config(const std::string& name) {
     return c;
   }
   throw InputError("unknown simulator preset '" + name +
-                   "' (known: default_step_master, flat_noise_free_16bit, pinhole_step_master, "
-                   "scheimpflug_step_master)");
+                   "' (known: default_step_master, default_ball_bar, flat_noise_free_16bit, "
+                   "pinhole_step_master, scheimpflug_step_master)");
 }
 
 }  // namespace tracemet::sim

@@ -138,6 +138,8 @@ struct SimConfig {
 
 // Named presets shipped as acquire/sim/configs/<name>.json (each file == to_json(preset)):
 //   "default_step_master"    default_sim_config()
+//   "default_ball_bar"       the same sensor on a ball bar (two 2 mm balls 8.85 mm apart,
+//                            inclined in x, y and z), 1024x320 ROI, 20 µm pitch, automatic range
 //   "flat_noise_free_16bit"  optical flat (bow 0.5 µm), 16-bit frames, all noise off
 //   "pinhole_step_master"    25 mm lens (fx = fy = 7246 px) at ~60 mm, sheet not through the
 //                            projection centre (d != 0), same step master

@@ -10,6 +10,10 @@ tracemet_add_test(evaluate datum_alignment_test LABELS unit LIBS tracemet_evalua
 tracemet_add_test(evaluate step_evaluation_test LABELS accuracy TIMEOUT 600
   LIBS tracemet_evaluate tracemet_sim tracemet_triangulate tracemet_io tracemet_core)
 add_dependencies(test_evaluate_step_evaluation_test tracemet)
+# Sphere fit on synthetic caps (covariance over 300 draws) and the simulated default ball bar
+# (~20 s): sphere-spacing error, calibration term against a perturbed reconstruction.
+tracemet_add_test(evaluate sphere_evaluation_test LABELS accuracy TIMEOUT 600
+  LIBS tracemet_evaluate tracemet_sim tracemet_triangulate tracemet_io tracemet_core)
 # Issue 5 uncertainty honesty: 200 simulated scans, each with its own calibration error drawn from
 # a real calibration covariance (~20 min on two cores; label "slow", not in the default run).
 tracemet_add_test(evaluate step_coverage_test LABELS slow TIMEOUT 5400

@@ -186,15 +186,7 @@ TEST(StepEvaluation, CalibrationTermPredictsThePerturbedReconstruction) {
   const Eigen::RowVectorXd s_top = sens.row(3);
   const Eigen::VectorXd delta = 3.0 * sensor.covariance * s_top.transpose() /
                                 std::sqrt((s_top * sensor.covariance * s_top.transpose())(0, 0));
-  SheetOfLightSensor perturbed = sensor;
-  const int lp = laser_plane_parameter_index(sensor.camera.model);
-  const int st = stage_parameter_index(sensor.camera.model);
-  for (int i = 0; i < lp; ++i) perturbed.camera.params[i] += delta(i);
-  perturbed.laser_plane_in_cam.normal =
-      (sensor.laser_plane_in_cam.normal + delta.segment<3>(lp)).normalized();
-  perturbed.laser_plane_in_cam.d += delta(lp + 3);
-  perturbed.stage_direction_in_cam =
-      (sensor.stage_direction_in_cam + delta.segment<3>(st)).normalized();
+  const SheetOfLightSensor perturbed = test::perturbed_sensor(sensor, delta);
   const StepEvaluation ev2 =
       evaluate_steps(reconstruct(scan, perturbed), cert, &perturbed, default_options());
   for (std::size_t k = 0; k < ev.steps.size(); ++k) {

@@ -32,16 +32,21 @@ TEST(VerificationPlan, TheDefaultPlanReads) {
   const VerificationPlan plan = read_verification_plan(path, with_presets());
   EXPECT_EQ(plan.id, "default_step_master");
   EXPECT_EQ(plan.decision_rule, DecisionRule::kGuardBanded);
-  ASSERT_EQ(plan.artefacts.size(), 1u);
-  EXPECT_EQ(plan.artefacts[0].certificate.id, "virtual-step-master-20-50-100-300um");
+  // Members of a JSON object come in name order: ball_bar, step_master; sim_ball_bar,
+  // sim_default.
+  ASSERT_EQ(plan.artefacts.size(), 2u);
+  EXPECT_EQ(plan.artefact("step_master").certificate.id, "virtual-step-master-20-50-100-300um");
   EXPECT_TRUE(
-      fs::equivalent(plan.artefacts[0].certificate_path,
+      fs::equivalent(plan.artefact("step_master").certificate_path,
                      kSource / "artefacts/certificates/sim_step_master_20_50_100_300um.json"));
-  ASSERT_EQ(plan.scans.size(), 1u);
-  EXPECT_EQ(plan.scans[0].source, ScanSource::kSimulated);
-  EXPECT_EQ(plan.scans[0].sensor_preset, "default_step_master");
-  EXPECT_EQ(plan.scans[0].seed, 1u);
-  ASSERT_EQ(plan.checks.size(), 2u);
+  EXPECT_EQ(plan.artefact("ball_bar").certificate.type, ArtefactType::kBallBar);
+  ASSERT_EQ(plan.scans.size(), 2u);
+  EXPECT_EQ(plan.scans[1].id, "sim_default");
+  EXPECT_EQ(plan.scans[1].source, ScanSource::kSimulated);
+  EXPECT_EQ(plan.scans[1].sensor_preset, "default_step_master");
+  EXPECT_EQ(plan.scans[1].seed, 1u);
+  EXPECT_EQ(plan.scans[0].sensor_preset, "default_ball_bar");
+  ASSERT_EQ(plan.checks.size(), 3u);
   const PlanCheck& steps = plan.checks[0];
   EXPECT_EQ(steps.kind, CheckKind::kStepError);
   EXPECT_EQ(steps.steps, (std::vector<std::string>{"L1", "L2", "L3", "L4"}));
@@ -60,6 +65,12 @@ TEST(VerificationPlan, TheDefaultPlanReads) {
   EXPECT_EQ(lin.tolerance.lower, 0.0);  // linearity is a range: one-sided zone
   EXPECT_EQ(lin.tolerance.upper, 0.1);
   EXPECT_EQ(lin.history_check_ids(), (std::vector<std::string>{"linearity"}));
+  const PlanCheck& spacing = plan.checks[2];
+  EXPECT_EQ(spacing.kind, CheckKind::kSphereSpacing);
+  EXPECT_EQ(spacing.artefact_id, "ball_bar");
+  EXPECT_EQ(spacing.scan_id, "sim_ball_bar");
+  EXPECT_NEAR(spacing.tolerance.upper, 2e-3, kMpeTolMm);
+  EXPECT_FALSE(spacing.mpe_source.empty());
 }
 
 // A plan in DIR/plans/ whose certificates are in DIR/certs/ (paths relative to the plan).

@@ -15,9 +15,14 @@ add_dependencies(test_tools_budget_test tracemet)
 tracemet_add_test(tools budget_scan_test LABELS integration
   LIBS tracemet_sim tracemet_triangulate tracemet_io tracemet_core)
 add_dependencies(test_tools_budget_scan_test tracemet)
-# tracemet verify (issue 8): the default plan on the nominal simulated system, simulated sensor
-# faults, two concurrent runs on one history, bad input (~1 min; JSON Schema validation by
-# Debian python3-jsonschema).
-tracemet_add_test(tools verify_cli_test LABELS integration TIMEOUT 900
+# tracemet verify (issue 8): the default plan on the nominal simulated system and with each of
+# the three simulated sensor faults, two concurrent runs on one history, bad input (~5 min; JSON
+# Schema validation by Debian python3-jsonschema).
+tracemet_add_test(tools verify_cli_test LABELS integration TIMEOUT 1800
   LIBS tracemet_verification tracemet_core)
 add_dependencies(test_tools_verify_cli_test tracemet)
+# Issue 8: ten runs of a slowly drifting simulated ball bar into one history; the control chart
+# must flag the drift before the MPE is exceeded (~4 min).
+tracemet_add_test(tools verify_drift_test LABELS integration TIMEOUT 1500
+  LIBS tracemet_verification tracemet_core)
+add_dependencies(test_tools_verify_drift_test tracemet)

@@ -1,10 +1,13 @@
 // `tracemet verify` end to end (issue 8): the shipped default plan on the nominal simulated
-// system, simulated sensor faults, two concurrent runs on one history, and bad input. The
+// system and with each simulated sensor fault of the issue (laser plane tilted 0.5°, stage
+// direction off by 0.2°, magnification off by ±0.1 %), two concurrent runs on one history, and
+// bad input. The
 // report is validated against reports/schema/verification.schema.json (Debian
 // python3-jsonschema, as report_cli_test does); the history is read back through
 // evaluate/verification_history.h.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 
@@ -62,6 +65,37 @@ constexpr const char* kDefaultChecks =
     "\"scan\": \"sim\", \"steps\": \"all\", \"mpe_um\": 1.0}, {\"id\": \"linearity\", \"kind\": "
     "\"linearity\", \"artefact\": \"step_master\", \"scan\": \"sim\", \"mpe_percent\": 0.1}]";
 
+// The shipped default plan (step master and ball bar) with `fault` applied to every simulated
+// scan, written into `dir` (certificate paths made absolute).
+std::string write_default_plan_with_fault(const fs::path& dir, const std::string& id,
+                                          const Json& fault) {
+  Json plan = read_json_file(source("artefacts/plans/default_step_master.json"));
+  plan["id"] = id;
+  for (auto& [name, artefact] : plan["artefacts"].items())
+    artefact["certificate"] =
+        (fs::path(source("artefacts/plans")) / artefact["certificate"].get<std::string>())
+            .lexically_normal()
+            .string();
+  for (auto& [name, scan] : plan["scans"].items()) scan["fault"] = fault;
+  const fs::path p = dir / (id + ".json");
+  write_file_atomic(p.string(), plan.dump(2));
+  return p.string();
+}
+
+Json scan(const Json& verification, const std::string& id) {
+  for (const auto& s : verification["scans"])
+    if (s["id"] == id) return s;
+  ADD_FAILURE() << "no scan " << id;
+  return Json();
+}
+
+// The ids of the failed checks, sorted (their order in the report follows the scans').
+std::vector<std::string> sorted_ids(const Json& ids) {
+  std::vector<std::string> v = ids.get<std::vector<std::string>>();
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
 Json check(const Json& verification, const std::string& id) {
   for (const auto& c : verification["checks"])
     if (c["check_id"] == id) return c;
@@ -78,20 +112,24 @@ TEST(VerifyCli, DefaultPlanPassesOnTheNominalSystemAndRecordsEveryCheck) {
   EXPECT_EQ(schema_errors(source("reports/schema/verification.schema.json"), json), "");
   const Json v = read_json_file(json.string());
   EXPECT_EQ(v["overall"]["verdict"], "pass");
-  ASSERT_EQ(v["checks"].size(), 5u);  // step_error.L1..L4, linearity
+  ASSERT_EQ(v["checks"].size(), 6u);  // step_error.L1..L4, linearity, sphere_spacing
   for (const auto& c : v["checks"]) EXPECT_EQ(c["verdict"], "pass") << c["check_id"];
   EXPECT_EQ(check(v, "step_error.L2")["mpe_zone_mm"], Json::array({-1e-3, 1e-3}));
   // Linearity's zone: 0.1 % of the certified full scale (470 µm) = 0.47 µm.
   EXPECT_NEAR(check(v, "linearity")["mpe_zone_mm"][1].get<double>(), 0.47e-3, 1e-12);
+  EXPECT_EQ(check(v, "sphere_spacing")["mpe_zone_mm"], Json::array({-2e-3, 2e-3}));
+  EXPECT_EQ(check(v, "sphere_spacing")["kind"], "sphere_spacing");
+  EXPECT_EQ(scan(v, "sim_ball_bar")["evaluation"], "scans/sim_ball_bar/spheres.json");
+  EXPECT_TRUE(scan(v, "sim_ball_bar")["report"].is_null());
 
   VerificationHistory h((d / "h.sqlite").string());
-  EXPECT_EQ(h.record_count(), 5);
+  EXPECT_EQ(h.record_count(), 6);
   const auto l4 = h.history("step_error.L4");
   ASSERT_EQ(l4.size(), 1u);
   EXPECT_EQ(l4[0].plan_id, "default_step_master");
   EXPECT_EQ(l4[0].verdict, Verdict::kPass);
   EXPECT_EQ(l4[0].value_mm, check(v, "step_error.L4")["value_mm"].get<double>());
-  EXPECT_EQ(l4[0].scan_id, v["scans"][0]["scan_id"]);
+  EXPECT_EQ(l4[0].scan_id, scan(v, "sim_default")["scan_id"]);
   EXPECT_EQ(l4[0].software_version, std::string("tracemet ") + TRACEMET_VERSION);
 
   // The per-scan report and the HTML with a chart per check.
@@ -105,27 +143,50 @@ TEST(VerifyCli, DefaultPlanPassesOnTheNominalSystemAndRecordsEveryCheck) {
   EXPECT_EQ(html.find("<script"), std::string::npos);
 }
 
-// Laser sheet tilted by 0.5° about its stripe line: the triangulation angle changes and the
-// heights scale by ~1.5 % (measured: +6.9 µm on the 470 µm step, seed 1), far outside the
-// default plan's 1 µm.
-TEST(VerifyCli, TiltedLaserPlaneFailsTheStepErrorChecks) {
-  const fs::path d = scratch("LaserTilt");
-  const std::string plan = write_plan(d, "laser_tilt", "{\"laser_plane_tilt_deg\": 0.5}", kDefaultChecks);
-  const auto r = run_tracemet(verify_args(plan, d / "h.sqlite", d / "out"), d);
-  ASSERT_EQ(r.exit_code, kExitFail) << r.out << r.err;
-  const Json v = read_json_file((d / "out/verification.json").string());
-  EXPECT_EQ(v["overall"]["verdict"], "fail");
-  EXPECT_EQ(check(v, "step_error.L3")["verdict"], "fail");
-  EXPECT_EQ(check(v, "step_error.L4")["verdict"], "fail");
-  EXPECT_EQ(v["overall"]["failed"], Json::array({"step_error.L3", "step_error.L4"}));
-  EXPECT_EQ(v["scans"][0]["calibration"]["source"], "nominal truth (the unfaulted sensor)");
-  const std::string html = read_file((d / "out/verification.html").string());
-  EXPECT_NE(html.find("id=\"failed-checks\""), std::string::npos);
-  EXPECT_EQ(VerificationHistory((d / "h.sqlite").string()).record_count(), 5);
+// The issue's three faults on the shipped default plan, each applied to both simulated scans
+// and reconstructed with the nominal calibration. Measured on seed 1 (step MPE 1 µm, sphere
+// spacing MPE 2 µm; nominal L4 −0.155 µm, SD −0.06 µm, U(SD) 0.30 µm):
+//   laser plane tilted 0.5° about its stripe line: the triangulation angle changes and heights
+//     scale by ~1.5 % (L3 +2.4 µm, L4 +6.9 µm) and the bar lengthens (SD +25 µm);
+//   stage direction off by 0.2° (rotated about the stripe line): a shear along the scan that
+//     leaves parallel planes parallel, so every step passes, but SD −5.8 µm;
+//   magnification ±0.1 %: heights ±0.47 µm on L4 (inside 1 µm), SD ∓4.9 µm.
+// The report names exactly the failing checks.
+TEST(VerifyCli, EachSimulatedFaultFailsTheDefaultPlan) {
+  const fs::path d = scratch("Faults");
+  struct Case {
+    std::string id;
+    Json fault;
+    std::vector<std::string> failed;  // sorted
+  };
+  const std::vector<Case> cases = {
+      {"laser_tilt", {{"laser_plane_tilt_deg", 0.5}},
+       {"sphere_spacing", "step_error.L3", "step_error.L4"}},
+      {"stage_direction", {{"stage_direction_deg", 0.2}}, {"sphere_spacing"}},
+      {"magnification_minus", {{"magnification_relative", -0.001}}, {"sphere_spacing"}},
+      {"magnification_plus", {{"magnification_relative", 0.001}}, {"sphere_spacing"}}};
+  for (const Case& c : cases) {
+    const std::string plan = write_default_plan_with_fault(d, c.id, c.fault);
+    const fs::path out = d / ("out-" + c.id);
+    const auto r = run_tracemet(verify_args(plan, d / "h.sqlite", out), d);
+    ASSERT_EQ(r.exit_code, kExitFail) << c.id << r.out << r.err;
+    const Json v = read_json_file((out / "verification.json").string());
+    EXPECT_EQ(v["overall"]["verdict"], "fail") << c.id;
+    EXPECT_EQ(sorted_ids(v["overall"]["failed"]), c.failed) << c.id;
+    for (const Json& s : v["scans"]) {
+      for (const auto& [key, value] : c.fault.items()) EXPECT_EQ(s["fault"][key], value) << c.id;
+      EXPECT_EQ(s["calibration"]["source"], "nominal truth (the unfaulted sensor)") << c.id;
+    }
+    const std::string html = read_file((out / "verification.html").string());
+    EXPECT_NE(html.find("id=\"failed-checks\""), std::string::npos) << c.id;
+    for (const std::string& f : c.failed) EXPECT_NE(html.find(f), std::string::npos) << f;
+  }
+  EXPECT_EQ(VerificationHistory((d / "h.sqlite").string()).record_count(),
+            6 * static_cast<long long>(cases.size()));
 }
 
-// Magnification off by 0.1 %: heights scale by 0.1 % (0.47 µm on the 470 µm step), inside
-// the default plan's 1 µm MPE, so a tighter plan for the largest step. Its MPE from the
+// Magnification off by 0.1 % seen by the step heights alone: they scale by 0.1 % (0.47 µm on
+// the 470 µm step), inside the default plan's 1 µm MPE, so a tighter plan for the largest step. Its MPE from the
 // nominal system (preset default_step_master, seed 1, `tracemet verify` of the default plan):
 // L4 error −0.155 µm with U(k=2) 0.126 µm, so |E| + U = 0.281 µm; the MPE is that rounded up
 // to 0.3 µm, the smallest that the nominal system passes under the guard-banded rule.

@@ -91,4 +91,21 @@ inline Eigen::MatrixXd test_sensor_covariance(const SheetOfLightSensor& sensor, 
   return 0.5 * (v + v.transpose());
 }
 
+// `sensor` moved by δθ (sensor_parameter_names() order): camera parameters added, the laser
+// normal and stage direction added and re-normalised, the plane offset added. For tests that
+// check a linear prediction S·δθ against a re-reconstruction with the moved sensor.
+inline SheetOfLightSensor perturbed_sensor(const SheetOfLightSensor& sensor,
+                                           const Eigen::VectorXd& delta) {
+  SheetOfLightSensor perturbed = sensor;
+  const int lp = laser_plane_parameter_index(sensor.camera.model);
+  const int st = stage_parameter_index(sensor.camera.model);
+  for (int i = 0; i < lp; ++i) perturbed.camera.params[i] += delta(i);
+  perturbed.laser_plane_in_cam.normal =
+      (sensor.laser_plane_in_cam.normal + delta.segment<3>(lp)).normalized();
+  perturbed.laser_plane_in_cam.d += delta(lp + 3);
+  perturbed.stage_direction_in_cam =
+      (sensor.stage_direction_in_cam + delta.segment<3>(st)).normalized();
+  return perturbed;
+}
+
 }  // namespace tracemet::test
