@@ -4,6 +4,11 @@ add_executable(bench_stripe bench_stripe.cpp)
 target_include_directories(bench_stripe PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_stripe PRIVATE tracemet_stripe tracemet_core opencv_core
   opencv_imgproc benchmark::benchmark)
+# Loops on 64-byte boundaries, so that the baselines' times do not depend on where the linker
+# puts them: the OpenCV baseline's argmax loop (a few instructions, one data-dependent branch)
+# took 15-45 % longer when it straddled a 64-byte boundary (2026-12-24: 866-1073 against
+# 716-746 µs, the same machine code).
+target_compile_options(bench_stripe PRIVATE -falign-loops=64)
 
 add_executable(bench_calibrate bench_calibrate.cpp)
 target_include_directories(bench_calibrate PRIVATE ${PROJECT_SOURCE_DIR})

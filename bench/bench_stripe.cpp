@@ -4,8 +4,9 @@
 //                      per column argmax and a fixed ±4 px background-subtracted centroid (no σ,
 //                      no width, no validation: it does less than extract_stripe);
 //   BM_StreamingSum    a sum over every pixel of the frame (the memory-streaming limit: any
-//                      extractor must read each pixel once), dispatched to AVX2 like our kernels;
-//                      BM_CvSum is OpenCV's SIMD sum (AVX-512 dispatch), for reference.
+//                      extractor must read each pixel once), dispatched to AVX2 or AVX-512 like
+//                      our kernels; BM_CvSum is OpenCV's SIMD sum (AVX-512 dispatch), for
+//                      reference.
 // Frame: 2456x256, 8 bit, stripe 1σ 1.0-1.5 px, peak 180 DN over 10 DN background, read noise
 // 2 DN, gently curved (|dv/du| <= 0.12). Each benchmark also reports its accuracy against the
 // known truth (rms error, found fraction, mean reported σ / rms error), computed outside the
@@ -168,11 +169,12 @@ void BM_CvSum(benchmark::State& state) {
   set_throughput(state);
 }
 
-// The bandwidth reference: every pixel read once, nothing else. Compiled for AVX2 as well and
-// dispatched at run time like our kernels (and OpenCV's), so that the ratio compares like with
-// like.
+// The bandwidth reference: every pixel read once, nothing else. Compiled for AVX2 and AVX-512
+// as well and dispatched at run time like our kernels (and OpenCV's), so that the ratio compares
+// like with like (x86-64-v4: the ISA level with AVX-512 F, BW, CD, DQ and VL; our kernels use
+// F, BW, DQ and VL).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-__attribute__((target_clones("avx2", "default")))
+__attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #endif
 std::uint64_t sum_pixels(const std::uint8_t* data, std::size_t step, int rows, int cols) {
   std::uint64_t total = 0;
@@ -198,15 +200,25 @@ void BM_StreamingSum(benchmark::State& state) {
   set_throughput(state);
 }
 
+// The kernel variant that extract_stripe runs on this CPU (the label of the interleaved runs).
+const char* isa_name() {
+  switch (tracemet::stripe_detail::best_isa()) {
+    case tracemet::stripe_detail::Isa::kAvx512: return "avx512";
+    case tracemet::stripe_detail::Isa::kAvx2: return "avx2";
+    default: return "base";
+  }
+}
+
 // The ratios measured interleaved: every iteration runs the centroid extractor, the OpenCV
-// baseline and the streaming sum back to back (each twice, timing the second, warm call) on
-// this thread's CPU time, so that load from other processes on the shared machine hits all
-// three alike. Counters: x_opencv = t(OpenCV) / t(centroid), x_stream = t(sum) / t(centroid).
+// baseline, the streaming sum and cv::sum back to back (each twice, timing the second, warm
+// call) on this thread's CPU time, so that load from other processes on the shared machine hits
+// all alike. Counters: x_opencv = t(OpenCV) / t(centroid), x_stream = t(sum) / t(centroid),
+// x_cvsum = t(cv::sum) / t(centroid) (for the record).
 void BM_InterleavedRatios(benchmark::State& state) {
   const cv::Mat& img = frame();
   const StripeOptions options;
   const double sigma = options.prefilter_sigma_px;
-  double t_ours = 0.0, t_cv = 0.0, t_sum = 0.0;
+  double t_ours = 0.0, t_cv = 0.0, t_sum = 0.0, t_cvsum = 0.0;
   for (auto _ : state) {
     t_ours += timed([&] {
       auto pts = tracemet::extract_stripe(img, options);
@@ -220,9 +232,15 @@ void BM_InterleavedRatios(benchmark::State& state) {
       auto s = streaming_sum(img);
       benchmark::DoNotOptimize(s);
     });
+    t_cvsum += timed([&] {
+      cv::Scalar s = cv::sum(img);
+      benchmark::DoNotOptimize(s);
+    });
   }
   state.counters["x_opencv"] = t_cv / t_ours;
   state.counters["x_stream"] = t_sum / t_ours;
+  state.counters["x_cvsum"] = t_cvsum / t_ours;
+  state.SetLabel(isa_name());
   state.counters["centroid_Mpix/s"] = state.iterations() * frame().total() / t_ours / 1e6;
 }
 
@@ -258,6 +276,7 @@ void BM_CentroidStages(benchmark::State& state) {
   state.counters["noise_us"] = 1e6 * t_noise / n;
   state.counters["rest_us"] = 1e6 * (t_all - t_peak - t_window - t_noise) / n;
   state.counters["sum_us"] = 1e6 * t_sum / n;
+  state.SetLabel(isa_name());
 }
 
 BENCHMARK_CAPTURE(BM_Stripe, centroid, StripeMethod::kCentroid)->Unit(benchmark::kMicrosecond);
@@ -284,7 +303,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
       if (!(median || single) || r.error_occurred) continue;
       const auto it = r.counters.find("items_per_second");
       if (it != r.counters.end()) mpix_[r.run_name.str()] = it->second.value / 1e6;
-      for (const char* key : {"x_opencv", "x_stream"}) {
+      for (const char* key : {"x_opencv", "x_stream", "x_cvsum"}) {
         const auto c = r.counters.find(key);
         if (c != r.counters.end()) interleaved_[key] = c->second.value;
       }
@@ -308,6 +327,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
       std::printf("Interleaved (robust to machine load), centroid: %.2fx the OpenCV baseline "
                   "(target >= 3: %s), %.0f%% of the streaming sum (target >= 25%%: %s)\n",
                   xo, xo >= 3.0 ? "met" : "MISSED", 100.0 * xs, xs >= 0.25 ? "met" : "MISSED");
+      std::printf("  (and %.0f%% of cv::sum)\n", 100.0 * interleaved_["x_cvsum"]);
     }
   }
 

@@ -4,11 +4,12 @@
 // limit. The smoothing is two rounding averages (pavgb), the max one pmaxub and the argmax a
 // compare + blend. For 8-bit data the argmax is kept as an 8-bit row offset within blocks of
 // at most 255 rows, so all vector lanes stay 8 bits wide; the blocks are merged per column
-// afterwards. 8-bit data on x86 runs down strips of 2 vectors of columns (64 with AVX2, 32
-// with SSE2; one cache line per row with AVX2), keeping the three rows of the smoothing and the
-// running max / argmax in registers: one load per row and vector instead of the six loads and
-// two stores of a row-major pass (0.22 instead of 0.39 instructions per pixel). The rounding of
-// the averages only matters for ties, and the window iteration recentres on the centroid anyway.
+// afterwards. 8-bit data on x86 runs down strips of 2 vectors of columns (32 with SSE2, 64 with
+// AVX2, 128 with AVX-512; one cache line per vector and row with AVX-512), keeping the three
+// rows of the smoothing and the running max / argmax in registers: one load per row and vector
+// instead of the six loads and two stores of a row-major pass (0.22 instead of 0.39
+// instructions per pixel with AVX2). The rounding of the averages only matters for ties, and
+// the window iteration recentres on the centroid anyway.
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
@@ -19,11 +20,16 @@
 #include <immintrin.h>
 #endif
 
-// Compiled twice like window_centroid.cpp: the baseline ISA into stripe_detail::base, and with
-// TRACEMET_STRIPE_AVX2 into stripe_detail::avx2 (32 columns per vector instead of 16).
+// Compiled three times like window_centroid.cpp: the baseline ISA into stripe_detail::base,
+// with TRACEMET_STRIPE_AVX2 into stripe_detail::avx2 (32 columns per vector instead of 16) and
+// with TRACEMET_STRIPE_AVX512 into stripe_detail::avx512 (64 columns, compares into mask
+// registers).
 #if defined(TRACEMET_STRIPE_AVX2)
 #pragma GCC target("avx2")
 #define TRACEMET_STRIPE_ISA_NS avx2
+#elif defined(TRACEMET_STRIPE_AVX512)
+#pragma GCC target("avx512f,avx512bw,avx512vl,avx512dq")
+#define TRACEMET_STRIPE_ISA_NS avx512
 #else
 #define TRACEMET_STRIPE_ISA_NS base
 #endif
@@ -40,8 +46,20 @@ inline std::uint16_t avg_u16(std::uint16_t a, std::uint16_t b) {
 }
 
 #if defined(__SSE2__)
-// One vector of 8-bit lanes.
-#if defined(TRACEMET_STRIPE_AVX2)
+// One vector of 8-bit lanes; eq_v gives the lane mask that select_v takes (a vector of 0 / -1
+// bytes, or an AVX-512 mask register).
+#if defined(TRACEMET_STRIPE_AVX512)
+using U8v = __m512i;
+constexpr int kU8Lanes = 64;
+inline U8v load_u8(const std::uint8_t* p) { return _mm512_loadu_si512(p); }
+inline void store_u8(std::uint8_t* p, U8v x) { _mm512_storeu_si512(p, x); }
+inline U8v avg_v(U8v a, U8v b) { return _mm512_avg_epu8(a, b); }
+inline U8v max_v(U8v a, U8v b) { return _mm512_max_epu8(a, b); }
+inline __mmask64 eq_v(U8v a, U8v b) { return _mm512_cmpeq_epi8_mask(a, b); }
+inline U8v select_v(__mmask64 mask, U8v a, U8v b) { return _mm512_mask_blend_epi8(mask, b, a); }
+inline U8v splat_v(std::uint8_t x) { return _mm512_set1_epi8(static_cast<char>(x)); }
+inline U8v add_v(U8v a, U8v b) { return _mm512_add_epi8(a, b); }
+#elif defined(TRACEMET_STRIPE_AVX2)
 using U8v = __m256i;
 constexpr int kU8Lanes = 32;
 inline U8v load_u8(const std::uint8_t* p) {
@@ -140,7 +158,9 @@ void peaks_u8(const PlaneView& im, std::vector<std::uint16_t>* peaks) {
       int u = 0;
       for (; u + 2 * kU8Lanes <= w; u += 2 * kU8Lanes) strip_u8<2>(im, u, start, end, m, ix);
       if (u < w) {
-        if (w >= 2 * kU8Lanes) {
+        if (w - u <= kU8Lanes) {  // one vector is enough (AVX-512: 24 columns left of 2456)
+          strip_u8<1>(im, w - kU8Lanes, start, end, m, ix);
+        } else if (w >= 2 * kU8Lanes) {
           strip_u8<2>(im, w - 2 * kU8Lanes, start, end, m, ix);
         } else {
           strip_u8<1>(im, 0, start, end, m, ix);
@@ -247,7 +267,7 @@ void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks) {
 
 }  // namespace tracemet::stripe_detail::TRACEMET_STRIPE_ISA_NS
 
-#if !defined(TRACEMET_STRIPE_AVX2)
+#if !defined(TRACEMET_STRIPE_AVX2) && !defined(TRACEMET_STRIPE_AVX512)
 namespace tracemet::stripe_detail {
 
 void find_peak_rows_reference(const PlaneView& image, std::vector<std::uint16_t>* peaks) {

@@ -235,16 +235,29 @@ bool isa_available(Isa isa) {
 #else
       return false;
 #endif
+    case Isa::kAvx512:
+#if defined(TRACEMET_STRIPE_HAVE_AVX512)
+      // libgcc's check includes the OS's support of the zmm / mask register state (XCR0).
+      return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+             __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512dq");
+#else
+      return false;
+#endif
   }
   return false;
 }
 
 Isa best_isa() {
-  static const Isa isa = isa_available(Isa::kAvx2) ? Isa::kAvx2 : Isa::kBase;
+  static const Isa isa = isa_available(Isa::kAvx512) ? Isa::kAvx512
+                         : isa_available(Isa::kAvx2) ? Isa::kAvx2
+                                                     : Isa::kBase;
   return isa;
 }
 
 void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks, Isa isa) {
+#if defined(TRACEMET_STRIPE_HAVE_AVX512)
+  if (isa == Isa::kAvx512) return avx512::find_peak_rows(image, peaks);
+#endif
 #if defined(TRACEMET_STRIPE_HAVE_AVX2)
   if (isa == Isa::kAvx2) return avx2::find_peak_rows(image, peaks);
 #endif
@@ -254,6 +267,9 @@ void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks, I
 
 void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
                      const Context& ctx, ColumnEstimates* out, Isa isa) {
+#if defined(TRACEMET_STRIPE_HAVE_AVX512)
+  if (isa == Isa::kAvx512) return avx512::window_centroid(image, peaks, ctx, out);
+#endif
 #if defined(TRACEMET_STRIPE_HAVE_AVX2)
   if (isa == Isa::kAvx2) return avx2::window_centroid(image, peaks, ctx, out);
 #endif
@@ -263,6 +279,9 @@ void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& p
 
 void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out,
                   Isa isa) {
+#if defined(TRACEMET_STRIPE_HAVE_AVX512)
+  if (isa == Isa::kAvx512) return avx512::gate_columns(est, k, out);
+#endif
 #if defined(TRACEMET_STRIPE_HAVE_AVX2)
   if (isa == Isa::kAvx2) return avx2::gate_columns(est, k, out);
 #endif
@@ -272,6 +291,9 @@ void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate
 
 EmitCounts emit_centroid_points(const ColumnEstimates& est, const GateConstants& k,
                                 StripePoint* out, StripeRejection* why, Isa isa) {
+#if defined(TRACEMET_STRIPE_HAVE_AVX512)
+  if (isa == Isa::kAvx512) return avx512::emit_centroid_points(est, k, out, why);
+#endif
 #if defined(TRACEMET_STRIPE_HAVE_AVX2)
   if (isa == Isa::kAvx2) return avx2::emit_centroid_points(est, k, out, why);
 #endif

@@ -137,9 +137,9 @@ struct EmitCounts {
 };
 
 // The vector kernels (peak search, window centroid, gate, centroid points) exist for the build's
-// baseline ISA and, on x86-64 with GCC, for AVX2; both give identical results. extract_stripe
-// uses best_isa().
-enum class Isa { kBase, kAvx2 };
+// baseline ISA and, on x86-64 with GCC, for AVX2 and for AVX-512 (F, BW, VL, DQ); all give
+// identical results. extract_stripe uses best_isa().
+enum class Isa { kBase, kAvx2, kAvx512 };
 [[nodiscard]] bool isa_available(Isa isa);  // compiled in and supported by this CPU
 [[nodiscard]] Isa best_isa();
 
@@ -157,23 +157,25 @@ void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate
 [[nodiscard]] EmitCounts emit_centroid_points(const ColumnEstimates& est, const GateConstants& k,
                                               StripePoint* out, StripeRejection* why, Isa isa);
 
-// The per-ISA implementations behind the two functions above.
+// The per-ISA implementations behind the four functions above: the same declarations in one
+// namespace per ISA (window_centroid.cpp and peak_search.cpp are compiled once per ISA).
+#define TRACEMET_STRIPE_DECLARE_KERNELS                                                         \
+  void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks);              \
+  void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,        \
+                       const Context& ctx, ColumnEstimates* out);                              \
+  void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out);      \
+  EmitCounts emit_centroid_points(const ColumnEstimates& est, const GateConstants& k,          \
+                                  StripePoint* out, StripeRejection* why);
 namespace base {
-void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks);
-void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
-                     const Context& ctx, ColumnEstimates* out);
-void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out);
-EmitCounts emit_centroid_points(const ColumnEstimates& est, const GateConstants& k,
-                                StripePoint* out, StripeRejection* why);
+TRACEMET_STRIPE_DECLARE_KERNELS
 }  // namespace base
 namespace avx2 {
-void find_peak_rows(const PlaneView& image, std::vector<std::uint16_t>* peaks);
-void window_centroid(const PlaneView& image, const std::vector<std::uint16_t>& peaks,
-                     const Context& ctx, ColumnEstimates* out);
-void gate_columns(const ColumnEstimates& est, const GateConstants& k, ColumnGate* out);
-EmitCounts emit_centroid_points(const ColumnEstimates& est, const GateConstants& k,
-                                StripePoint* out, StripeRejection* why);
+TRACEMET_STRIPE_DECLARE_KERNELS
 }  // namespace avx2
+namespace avx512 {
+TRACEMET_STRIPE_DECLARE_KERNELS
+}  // namespace avx512
+#undef TRACEMET_STRIPE_DECLARE_KERNELS
 
 // Robust pooled read noise (DN) from the flank estimates of the columns; 0 if none is valid.
 [[nodiscard]] double pooled_read_noise_dn(const ColumnEstimates& estimates);

@@ -17,13 +17,15 @@
 //
 // Why lanes: a scalar per-column loop over ~10 rows is latency bound (a chain of dependent
 // float adds) and gathers one byte per row. Here 16 adjacent columns are processed together in
-// one row span that covers all their peaks, with GCC vector types (16 floats = four SSE or two
-// AVX2 registers): one contiguous load + convert per row gathers all 16 columns, and every
-// filter, sum and update runs on all lanes at once without reassociating any sum (each lane
-// keeps its own order), so a lane computes exactly what the 1-lane path computes, and the SSE2
-// and AVX2 builds agree bit for bit. The per-lane reads from the prefix sums (flank background,
-// flank noise) and the tables are gathers (vgatherdps with AVX2); per-lane scalar code is left
-// for the rare rejections (the final flags are blended and expanded from lane masks).
+// one row span that covers all their peaks, with GCC vector types (16 floats = four SSE, two
+// AVX2 or one AVX-512 register): one contiguous load + convert per row gathers all 16 columns,
+// and every filter, sum and update runs on all lanes at once without reassociating any sum
+// (each lane keeps its own order), so a lane computes exactly what the 1-lane path computes,
+// and the SSE2, AVX2 and AVX-512 builds agree bit for bit. The per-lane reads from the prefix
+// sums (flank background, flank noise) are row loads and blends, or gathers where the lanes'
+// rows spread (see RowReader), the table lookups are gathers (vgatherdps with AVX2 / AVX-512);
+// per-lane scalar code is left for the rare rejections (the final flags are blended and
+// expanded from lane masks).
 // Columns whose peak is far from the block's median (noise, steep stripes) or whose window
 // outgrows the span are redone alone. The span and the first width guess come from the
 // previous block (stripes vary slowly along u), so a column's result can differ from the
@@ -43,15 +45,19 @@
 #include <immintrin.h>
 #endif
 
-// This file is compiled twice (lib/stripe/CMakeLists.txt): for the build's baseline ISA into
-// namespace stripe_detail::base, and with TRACEMET_STRIPE_AVX2 defined into stripe_detail::avx2,
-// where the pragma below compiles the functions of this file (not the standard headers above,
-// whose inline functions would otherwise be merged across the two objects) for AVX2. The two
-// do the same IEEE operations per lane (no FMA contraction), so they give identical results;
-// stripe.cpp picks one at run time.
+// This file is compiled three times (lib/stripe/CMakeLists.txt): for the build's baseline ISA
+// into namespace stripe_detail::base, with TRACEMET_STRIPE_AVX2 defined into stripe_detail::avx2
+// and with TRACEMET_STRIPE_AVX512 into stripe_detail::avx512, where the pragma below compiles
+// the functions of this file (not the standard headers above, whose inline functions would
+// otherwise be merged across the objects) for that ISA. All do the same IEEE operations per
+// lane (no FMA contraction: the AVX-512 object is built with -ffp-contract=off), so they give
+// identical results; stripe.cpp picks one at run time.
 #if defined(TRACEMET_STRIPE_AVX2)
 #pragma GCC target("avx2")
 #define TRACEMET_STRIPE_ISA_NS avx2
+#elif defined(TRACEMET_STRIPE_AVX512)
+#pragma GCC target("avx512f,avx512bw,avx512vl,avx512dq")
+#define TRACEMET_STRIPE_ISA_NS avx512
 #else
 #define TRACEMET_STRIPE_ISA_NS base
 #endif
@@ -81,10 +87,15 @@ constexpr float kWidthRelTol = 0.10f;
 constexpr int kWidthIterations = 3;
 
 // ---- lane types: V holds N floats: a struct of native vectors (Fv: 4 floats with SSE2, 8
-// with AVX2) for N = 16, a float for N = 1. GCC lowers arithmetic on one 64-byte vector type
-// well but scalarises its ?: and int->float conversions where the target has no 64-byte
-// registers (16 maxss instead of 4 maxps), hence the struct with inline operators.
-#if defined(TRACEMET_STRIPE_AVX2)
+// with AVX2, 16 with AVX-512) for N = 16, a float for N = 1. GCC lowers arithmetic on one
+// 64-byte vector type well but scalarises its ?: and int->float conversions where the target
+// has no 64-byte registers (16 maxss instead of 4 maxps), hence the struct with inline
+// operators.
+#if defined(TRACEMET_STRIPE_AVX512)
+typedef float Fv __attribute__((vector_size(64)));
+typedef int Iv __attribute__((vector_size(64)));
+constexpr int kVecLanes = 16;
+#elif defined(TRACEMET_STRIPE_AVX2)
 typedef float Fv __attribute__((vector_size(32)));
 typedef int Iv __attribute__((vector_size(32)));
 constexpr int kVecLanes = 8;
@@ -167,7 +178,13 @@ inline const float& sl(const float& v, int) { return v; }
 inline Fv& sl(F16& v, int q) { return v.q[q]; }
 inline const Fv& sl(const F16& v, int q) { return v.q[q]; }
 // GCC does not turn the ?: forms into minps / maxps / andps (NaN and signed-zero rules).
-#if defined(TRACEMET_STRIPE_AVX2)
+#if defined(TRACEMET_STRIPE_AVX512)
+inline Fv smin(Fv a, Fv b) { return reinterpret_cast<Fv>(_mm512_min_ps(a, b)); }
+inline Fv smax(Fv a, Fv b) { return reinterpret_cast<Fv>(_mm512_max_ps(a, b)); }
+inline Fv sabs(Fv x) {
+  return reinterpret_cast<Fv>(_mm512_andnot_ps(_mm512_set1_ps(-0.0f), x));
+}
+#elif defined(TRACEMET_STRIPE_AVX2)
 inline Fv smin(Fv a, Fv b) { return reinterpret_cast<Fv>(_mm256_min_ps(a, b)); }
 inline Fv smax(Fv a, Fv b) { return reinterpret_cast<Fv>(_mm256_max_ps(a, b)); }
 inline Fv sabs(Fv x) {
@@ -209,7 +226,9 @@ inline Iv mand(Iv a, Iv b) { return a & b; }
 inline Iv mor(Iv a, Iv b) { return a | b; }
 inline Iv mnot(Iv a) { return ~a; }
 inline int mbits(Iv m) {  // bit i = lane i
-#if defined(TRACEMET_STRIPE_AVX2)
+#if defined(TRACEMET_STRIPE_AVX512)
+  return _mm512_movepi32_mask(reinterpret_cast<__m512i>(m));
+#elif defined(TRACEMET_STRIPE_AVX2)
   return _mm256_movemask_ps(reinterpret_cast<__m256>(m));
 #elif defined(__SSE2__)
   return _mm_movemask_ps(reinterpret_cast<__m128>(m));
@@ -233,7 +252,9 @@ template <typename S>
 inline S sceil(S x) {
   return -sfloor(-x);
 }
-#if defined(TRACEMET_STRIPE_AVX2)
+#if defined(TRACEMET_STRIPE_AVX512)
+inline Fv ssqrt(Fv x) { return reinterpret_cast<Fv>(_mm512_sqrt_ps(x)); }
+#elif defined(TRACEMET_STRIPE_AVX2)
 inline Fv ssqrt(Fv x) { return reinterpret_cast<Fv>(_mm256_sqrt_ps(x)); }
 #elif defined(__SSE2__)
 inline Fv ssqrt(Fv x) { return reinterpret_cast<Fv>(_mm_sqrt_ps(x)); }
@@ -252,11 +273,14 @@ inline int to_int(float x) { return static_cast<int>(x); }  // truncation, as cv
 inline Iv to_int(Fv x) { return __builtin_convertvector(x, Iv); }
 inline float to_float(int i) { return static_cast<float>(i); }
 inline Fv to_float(Iv i) { return __builtin_convertvector(i, Fv); }
-// Gathers p[idx] lane by lane (AVX2: vgatherdps; elsewhere a loop). They replace the per-lane
-// scalar code that read the prefix sums and the tables, which cost more than the vector work.
+// Gathers p[idx] lane by lane (AVX2 / AVX-512: vgatherdps; elsewhere a loop). They replace the
+// per-lane scalar code that read the prefix sums and the tables, which cost more than the
+// vector work.
 inline float gather(const float* p, int idx) { return p[idx]; }
 inline Fv gather(const float* p, Iv idx) {
-#if defined(TRACEMET_STRIPE_AVX2)
+#if defined(TRACEMET_STRIPE_AVX512)
+  return reinterpret_cast<Fv>(_mm512_i32gather_ps(reinterpret_cast<__m512i>(idx), p, 4));
+#elif defined(TRACEMET_STRIPE_AVX2)
   return reinterpret_cast<Fv>(_mm256_i32gather_ps(p, reinterpret_cast<__m256i>(idx), 4));
 #else
   Fv r;
@@ -311,7 +335,11 @@ inline float hmax(float x) { return x; }
 #if defined(__SSE2__)
 template <typename Op>
 inline float hreduce(Fv x, Op op) {
-#if defined(TRACEMET_STRIPE_AVX2)
+#if defined(TRACEMET_STRIPE_AVX512)
+  const __m512 z = reinterpret_cast<__m512>(x);
+  const __m256 y = op(_mm512_castps512_ps256(z), _mm512_extractf32x8_ps(z, 1));
+  __m128 m = op(_mm256_castps256_ps128(y), _mm256_extractf128_ps(y, 1));
+#elif defined(TRACEMET_STRIPE_AVX2)
   __m128 m = op(_mm256_castps256_ps128(x), _mm256_extractf128_ps(x, 1));
 #else
   __m128 m = reinterpret_cast<__m128>(x);
@@ -319,12 +347,21 @@ inline float hreduce(Fv x, Op op) {
   m = op(m, _mm_movehl_ps(m, m));
   return _mm_cvtss_f32(op(m, _mm_shuffle_ps(m, m, 1)));
 }
-inline float hmin(Fv x) {
-  return hreduce(x, [](__m128 a, __m128 b) { return _mm_min_ps(a, b); });
-}
-inline float hmax(Fv x) {
-  return hreduce(x, [](__m128 a, __m128 b) { return _mm_max_ps(a, b); });
-}
+// (AVX-512: also for the first step, 256-bit halves.)
+struct MinOp {
+  __m128 operator()(__m128 a, __m128 b) const { return _mm_min_ps(a, b); }
+#if defined(TRACEMET_STRIPE_AVX512)
+  __m256 operator()(__m256 a, __m256 b) const { return _mm256_min_ps(a, b); }
+#endif
+};
+struct MaxOp {
+  __m128 operator()(__m128 a, __m128 b) const { return _mm_max_ps(a, b); }
+#if defined(TRACEMET_STRIPE_AVX512)
+  __m256 operator()(__m256 a, __m256 b) const { return _mm256_max_ps(a, b); }
+#endif
+};
+inline float hmin(Fv x) { return hreduce(x, MinOp{}); }
+inline float hmax(Fv x) { return hreduce(x, MaxOp{}); }
 #else
 inline float hmin(Fv x) {
   float r = x[0];
@@ -400,11 +437,20 @@ inline void store_rows(float x, int base, double* out) {
   *out = static_cast<double>(base) + static_cast<double>(x);
 }
 inline void store_rows(float x, int base, int* out) { *out = base + static_cast<int>(x); }
+#if defined(TRACEMET_STRIPE_AVX512)
+inline void store_rows(Fv x, int base, double* out) {  // two halves of 8 doubles
+  const __m512 z = reinterpret_cast<__m512>(x);
+  const __m512d b = _mm512_set1_pd(static_cast<double>(base));
+  _mm512_storeu_pd(out, _mm512_add_pd(b, _mm512_cvtps_pd(_mm512_castps512_ps256(z))));
+  _mm512_storeu_pd(out + 8, _mm512_add_pd(b, _mm512_cvtps_pd(_mm512_extractf32x8_ps(z, 1))));
+}
+#else
 typedef double Dv __attribute__((vector_size(kVecLanes * sizeof(double))));
 inline void store_rows(Fv x, int base, double* out) {
   const Dv d = Dv{} + static_cast<double>(base) + __builtin_convertvector(x, Dv);
   std::memcpy(out, &d, sizeof(d));
 }
+#endif
 inline void store_rows(Fv x, int base, int* out) {
   const Iv i = base + to_int(x);
   std::memcpy(out, &i, sizeof(i));
@@ -444,7 +490,16 @@ inline F16 load_row16(const float* row, int u0) {
   std::memcpy(&r, row + u0, sizeof(r));
   return r;
 }
-#if defined(TRACEMET_STRIPE_AVX2)
+#if defined(TRACEMET_STRIPE_AVX512)
+inline F16 load_row16(const std::uint8_t* row, int u0) {
+  const __m128i x = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + u0));
+  return {{reinterpret_cast<Fv>(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(x)))}};
+}
+inline F16 load_row16(const std::uint16_t* row, int u0) {
+  const __m256i x = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(row + u0));
+  return {{reinterpret_cast<Fv>(_mm512_cvtepi32_ps(_mm512_cvtepu16_epi32(x)))}};
+}
+#elif defined(TRACEMET_STRIPE_AVX2)
 inline F16 load_row16(const std::uint8_t* row, int u0) {
   const __m128i x = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + u0));
   return {{reinterpret_cast<Fv>(_mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(x))),
@@ -1167,7 +1222,10 @@ static_assert(std::is_trivially_copyable_v<StripePoint> && sizeof(StripePoint) =
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the saturated flag is the low byte");
 // Lane masks (-1 / 0) of the bytes p[0 .. kVecLanes) that are not 0.
 inline Iv nonzero_bytes(const std::uint8_t* p) {
-#if defined(TRACEMET_STRIPE_AVX2)
+#if defined(TRACEMET_STRIPE_AVX512)
+  const __m512i x = _mm512_cvtepu8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+  return reinterpret_cast<Iv>(x) != 0;
+#elif defined(TRACEMET_STRIPE_AVX2)
   const __m256i x = _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)));
   return reinterpret_cast<Iv>(x) != 0;
 #elif defined(__SSE2__)
@@ -1182,7 +1240,53 @@ inline Iv nonzero_bytes(const std::uint8_t* p) {
   return r;
 #endif
 }
-#if defined(TRACEMET_STRIPE_AVX2)
+#if defined(TRACEMET_STRIPE_AVX512)
+// Points u..u+15 from the field vectors: two groups of 8, each 8 fields x 8 points transposed
+// in registers (an 8 x 8 double transpose in three rounds of shuffles) and stored as one
+// 64-byte vector per point.
+inline void store_slice_points(int u, const double* v, Fv sigma, Fv width, Fv peak,
+                               Fv background, Iv sat, Fv quality, StripePoint* out) {
+  const __m512 fs = reinterpret_cast<__m512>(sigma), fw = reinterpret_cast<__m512>(width),
+               fp = reinterpret_cast<__m512>(peak), fb = reinterpret_cast<__m512>(background),
+               fq = reinterpret_cast<__m512>(quality);
+  const __m512i is = reinterpret_cast<__m512i>(sat);
+  const __m512d half = _mm512_set1_pd(0.5), one = _mm512_set1_pd(1.0);
+  const __m512i bit = _mm512_set1_epi64(1);
+  for (int h = 0; h < 2; ++h) {
+    auto cvt = [h](__m512 x) {
+      return _mm512_cvtps_pd(h == 0 ? _mm512_castps512_ps256(x) : _mm512_extractf32x8_ps(x, 1));
+    };
+    const __m256i iota =
+        _mm256_add_epi32(_mm256_set1_epi32(u + 8 * h), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+    const __m512i sat_q = _mm512_cvtepi32_epi64(h == 0 ? _mm512_castsi512_si256(is)
+                                                      : _mm512_extracti64x4_epi64(is, 1));
+    const __m512d sat_d = _mm512_castsi512_pd(_mm512_and_si512(sat_q, bit));  // bool byte 1
+    const __mmask8 sat_m = _mm512_test_epi64_mask(sat_q, sat_q);
+    const __m512d q = _mm512_mul_pd(cvt(fq), _mm512_mask_blend_pd(sat_m, one, half));
+    // f[i] = field i of points 0..7; after the unpacks t[2g], t[2g+1] hold fields 2g, 2g+1 of
+    // the even and the odd points (one point per 128-bit lane), then two rounds of 128-bit
+    // lane shuffles put the four field pairs of each point into one vector.
+    const __m512d f[8] = {_mm512_cvtepi32_pd(iota), _mm512_loadu_pd(v + 8 * h), cvt(fs), cvt(fw),
+                          cvt(fp),                  cvt(fb),                   sat_d,   q};
+    __m512d t[8];
+    for (int g = 0; g < 4; ++g) {
+      t[2 * g] = _mm512_unpacklo_pd(f[2 * g], f[2 * g + 1]);
+      t[2 * g + 1] = _mm512_unpackhi_pd(f[2 * g], f[2 * g + 1]);
+    }
+    double* o = reinterpret_cast<double*>(out + 8 * h);
+    for (int odd = 0; odd < 2; ++odd) {
+      const __m512d s0 = _mm512_shuffle_f64x2(t[odd], t[2 + odd], 0x44);  // points 0-1 / 2-3
+      const __m512d s1 = _mm512_shuffle_f64x2(t[odd], t[2 + odd], 0xEE);
+      const __m512d s2 = _mm512_shuffle_f64x2(t[4 + odd], t[6 + odd], 0x44);
+      const __m512d s3 = _mm512_shuffle_f64x2(t[4 + odd], t[6 + odd], 0xEE);
+      _mm512_storeu_pd(o + 8 * (0 + odd), _mm512_shuffle_f64x2(s0, s2, 0x88));  // point 0 / 1
+      _mm512_storeu_pd(o + 8 * (2 + odd), _mm512_shuffle_f64x2(s0, s2, 0xDD));  // point 2 / 3
+      _mm512_storeu_pd(o + 8 * (4 + odd), _mm512_shuffle_f64x2(s1, s3, 0x88));  // point 4 / 5
+      _mm512_storeu_pd(o + 8 * (6 + odd), _mm512_shuffle_f64x2(s1, s3, 0xDD));  // point 6 / 7
+    }
+  }
+}
+#elif defined(TRACEMET_STRIPE_AVX2)
 // Points u..u+7 from the field vectors: two groups of 4, each 8 fields x 4 points transposed
 // in registers (4 x 4 double transposes) and stored as two 32-byte halves per point.
 inline void store_slice_points(int u, const double* v, Fv sigma, Fv width, Fv peak,

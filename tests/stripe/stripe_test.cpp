@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,10 @@ namespace tracemet {
 namespace {
 
 using test::SynthStripe;
+
+// Every kernel variant; a test skips those that this build / CPU does not have.
+constexpr stripe_detail::Isa kAllIsas[] = {stripe_detail::Isa::kBase, stripe_detail::Isa::kAvx2,
+                                           stripe_detail::Isa::kAvx512};
 
 // Expects InputError whose message contains `field`.
 template <typename F>
@@ -131,10 +136,11 @@ TEST(StripeImage, SaturationLevelFollowsTheBitDepth) {
 TEST(StripePeakSearch, MatchesReference) {
   Rng rng(test::seed_from_test_name());
   // Widths: narrower than one vector (row-major path), one vector to two (two overlapping
-  // one-vector strips), and wider with a remainder (overlapping last strip), for both the
-  // 16-lane SSE2 and the 32-lane AVX2 strips of the 8-bit kernel; rows cross the 255-row blocks.
+  // one-vector strips), and wider with a remainder of at most one vector (a last one-vector
+  // strip) or more (an overlapping last two-vector strip), for the 16-lane SSE2, the 32-lane
+  // AVX2 and the 64-lane AVX-512 strips of the 8-bit kernel; rows cross the 255-row blocks.
   for (int type : {CV_8UC1, CV_16UC1, CV_32FC1})
-  for (int cols : {7, 16, 37, 63, 64, 100, 131}) {
+  for (int cols : {7, 16, 37, 63, 64, 88, 100, 131, 200, 250}) {
     for (int rows : {3, 17, 300, 600}) {
       cv::Mat img(rows, cols, type);
       for (int r = 0; r < rows; ++r)
@@ -147,20 +153,33 @@ TEST(StripePeakSearch, MatchesReference) {
       stripe_detail::PlaneView v = stripe_detail::plane_view(img);
       std::vector<std::uint16_t> ref;
       stripe_detail::find_peak_rows_reference(v, &ref);
-      for (auto isa : {stripe_detail::Isa::kBase, stripe_detail::Isa::kAvx2}) {
+      for (auto isa : kAllIsas) {
         if (!stripe_detail::isa_available(isa)) continue;
         std::vector<std::uint16_t> fast;
         stripe_detail::find_peak_rows(v, &fast, isa);
-        EXPECT_EQ(fast, ref) << "type " << type << " rows " << rows << " cols " << cols;
+        EXPECT_EQ(fast, ref) << "type " << type << " rows " << rows << " cols " << cols
+                             << " isa " << static_cast<int>(isa);
       }
     }
   }
 }
 
-// The AVX2 kernels (when this CPU has AVX2) give bit-identical results to the baseline ones.
+// Equal bit patterns (so that -0 / +0 and NaNs count as different).
+template <typename T>
+bool same_bits(const T& a, const T& b) {
+  return std::memcmp(&a, &b, sizeof(T)) == 0;
+}
+
+// The AVX2 and AVX-512 kernels (those this build and CPU have) give bit-identical results to
+// the baseline ones: the peaks, every field of every accepted column of the window stage, every
+// column's rejection and flank estimate, and every field of every point of the centroid path.
+// 8-bit without and 16-bit with shot noise (the second noise sum).
 TEST(StripeKernels, IsaVariantsAgreeExactly) {
-  if (!stripe_detail::isa_available(stripe_detail::Isa::kAvx2))
-    GTEST_SKIP() << "no AVX2 kernels on this build / CPU";
+  std::vector<stripe_detail::Isa> variants;
+  for (auto isa : kAllIsas)
+    if (isa != stripe_detail::Isa::kBase && stripe_detail::isa_available(isa))
+      variants.push_back(isa);
+  if (variants.empty()) GTEST_SKIP() << "no AVX2 or AVX-512 kernels on this build / CPU";
   Rng rng(test::seed_from_test_name());
   for (int depth : {CV_8U, CV_16U}) {
     SynthStripe spec;
@@ -173,32 +192,86 @@ TEST(StripeKernels, IsaVariantsAgreeExactly) {
     spec.amplitude_dn = depth == CV_8U ? 150 : 3000;
     spec.max_dn = depth == CV_8U ? 255 : 65535;
     spec.read_noise_dn = depth == CV_8U ? 3 : 60;
+    spec.dn_per_electron = depth == CV_8U ? 0.0 : 0.5;
     const cv::Mat img = test::render_stripe(spec, rng);
     const stripe_detail::PlaneView v = stripe_detail::plane_view(img);
-    const stripe_detail::Context ctx = stripe_detail::make_context(StripeOptions{}, spec.max_dn);
-    std::vector<std::uint16_t> pa, pb;
-    stripe_detail::find_peak_rows(v, &pa, stripe_detail::Isa::kBase);
-    stripe_detail::find_peak_rows(v, &pb, stripe_detail::Isa::kAvx2);
-    ASSERT_EQ(pa, pb);
-    stripe_detail::ColumnEstimates ea, eb;
-    stripe_detail::window_centroid(v, pa, ctx, &ea, stripe_detail::Isa::kBase);
-    stripe_detail::window_centroid(v, pb, ctx, &eb, stripe_detail::Isa::kAvx2);
-    ASSERT_EQ(ea.size(), eb.size());
-    int found = 0;
-    for (int u = 0; u < ea.size(); ++u) {
-      ASSERT_EQ(ea.rejection[u], eb.rejection[u]) << "u = " << u;
-      if (ea.rejection[u] != StripeRejection::kNone) continue;
-      ++found;
-      const stripe_detail::ColumnEstimate a = ea.at(u), b = eb.at(u);
-      EXPECT_EQ(a.v, b.v) << "u = " << u;
-      EXPECT_EQ(a.width_px, b.width_px) << "u = " << u;
-      EXPECT_EQ(a.sum_a2, b.sum_a2) << "u = " << u;
-      EXPECT_EQ(a.flank_abs_diff, b.flank_abs_diff) << "u = " << u;
-      EXPECT_EQ(a.amplitude_dn, b.amplitude_dn) << "u = " << u;
-      EXPECT_EQ(a.lo, b.lo) << "u = " << u;
-      EXPECT_EQ(a.hi, b.hi) << "u = " << u;
+    StripeOptions options;
+    options.noise.dn_per_electron = spec.dn_per_electron;
+    const stripe_detail::Context ctx = stripe_detail::make_context(options, spec.max_dn);
+    stripe_detail::GateConstants k;
+    k.read_var = static_cast<float>(spec.read_noise_dn * spec.read_noise_dn);
+    k.gain = static_cast<float>(spec.dn_per_electron);
+    k.min_snr = static_cast<float>(options.min_snr);
+    // Every kernel of one variant on this frame.
+    struct Run {
+      std::vector<std::uint16_t> peaks;
+      stripe_detail::ColumnEstimates est;
+      std::vector<StripePoint> points;
+      std::vector<StripeRejection> why;
+    };
+    auto run = [&](stripe_detail::Isa isa) {
+      Run r;
+      stripe_detail::find_peak_rows(v, &r.peaks, isa);
+      stripe_detail::window_centroid(v, r.peaks, ctx, &r.est, isa);
+      r.points.resize(static_cast<std::size_t>(r.est.size()));
+      r.why.resize(static_cast<std::size_t>(r.est.size()));
+      const int n = stripe_detail::emit_centroid_points(r.est, k, r.points.data(), r.why.data(),
+                                                        isa).written;
+      r.points.resize(static_cast<std::size_t>(n));
+      return r;
+    };
+    const Run a = run(stripe_detail::Isa::kBase);
+    for (auto isa : variants) {
+      SCOPED_TRACE(::testing::Message() << "depth " << depth << " isa " << static_cast<int>(isa));
+      const Run b = run(isa);
+      ASSERT_EQ(a.peaks, b.peaks);
+      ASSERT_EQ(a.est.size(), b.est.size());
+      int found = 0;
+      for (int u = 0; u < a.est.size(); ++u) {
+        const stripe_detail::ColumnEstimate x = a.est.at(u), y = b.est.at(u);
+        ASSERT_EQ(x.rejection, y.rejection) << "u = " << u;
+        EXPECT_EQ(x.needs_span, y.needs_span) << "u = " << u;
+        EXPECT_EQ(x.flank_valid, y.flank_valid) << "u = " << u;
+        if (x.flank_valid) {
+          EXPECT_TRUE(same_bits(x.flank_abs_diff, y.flank_abs_diff)) << "u = " << u;
+        }
+        if (x.rejection != StripeRejection::kNone) continue;
+        ++found;
+        for (auto field : {&stripe_detail::ColumnEstimate::w_eff,
+                           &stripe_detail::ColumnEstimate::width_px,
+                           &stripe_detail::ColumnEstimate::half_window,
+                           &stripe_detail::ColumnEstimate::background_dn,
+                           &stripe_detail::ColumnEstimate::flux_dn,
+                           &stripe_detail::ColumnEstimate::flux_fraction,
+                           &stripe_detail::ColumnEstimate::amplitude_dn,
+                           &stripe_detail::ColumnEstimate::inv_amplitude2,
+                           &stripe_detail::ColumnEstimate::inv_flux2,
+                           &stripe_detail::ColumnEstimate::sum_m2,
+                           &stripe_detail::ColumnEstimate::sum_a2,
+                           &stripe_detail::ColumnEstimate::sum_a2s})
+          EXPECT_TRUE(same_bits(x.*field, y.*field)) << "u = " << u << ": " << x.*field
+                                                     << " != " << y.*field;
+        EXPECT_TRUE(same_bits(x.v, y.v)) << "u = " << u;
+        EXPECT_EQ(x.lo, y.lo) << "u = " << u;
+        EXPECT_EQ(x.hi, y.hi) << "u = " << u;
+        EXPECT_EQ(x.saturated, y.saturated) << "u = " << u;
+      }
+      EXPECT_GT(found, 300);
+      if (depth == CV_16U) {  // the shot-noise sum is on
+        EXPECT_GT(b.est.sum_a2s[a.est.size() / 2], 0.0f);
+      }
+      EXPECT_EQ(a.why, b.why);
+      ASSERT_EQ(a.points.size(), b.points.size());
+      EXPECT_GT(a.points.size(), 300u);
+      for (std::size_t i = 0; i < a.points.size(); ++i) {
+        const StripePoint &p = a.points[i], &q = b.points[i];
+        for (auto field : {&StripePoint::u, &StripePoint::v, &StripePoint::sigma_px,
+                           &StripePoint::width_px, &StripePoint::peak_dn,
+                           &StripePoint::background_dn, &StripePoint::quality})
+          EXPECT_TRUE(same_bits(p.*field, q.*field)) << "point " << i;
+        EXPECT_EQ(p.saturated, q.saturated) << "point " << i;
+      }
     }
-    EXPECT_GT(found, 300);
   }
 }
 
@@ -235,7 +308,7 @@ TEST(StripeKernels, CentroidPointsMatchThePerColumnAssembly) {
   k.gain = 0.0f;
   k.min_snr = static_cast<float>(StripeOptions{}.min_snr);
   int saturated_seen = 0, low_snr_seen = 0;
-  for (auto isa : {stripe_detail::Isa::kBase, stripe_detail::Isa::kAvx2}) {
+  for (auto isa : kAllIsas) {
     if (!stripe_detail::isa_available(isa)) continue;
     std::vector<std::uint16_t> peaks;
     stripe_detail::find_peak_rows(v, &peaks, isa);
