@@ -30,5 +30,7 @@ target_link_libraries(tracemet_evaluate PRIVATE opencv_imgproc opencv_imgcodecs)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET GLOBAL sqlite3)
 add_library(tracemet_verification verification_history.cpp control_chart.cpp
-  verification_plan.cpp verification_checks.cpp)
+  verification_plan.cpp verification_checks.cpp
+  # Coverage statistics of `tracemet verify --validate-uncertainty`.
+  uncertainty_validation.cpp)
 target_link_libraries(tracemet_verification PUBLIC tracemet_evaluate PRIVATE PkgConfig::SQLITE3)

@@ -41,3 +41,5 @@ target_compile_definitions(test_evaluate_verification_history_test PRIVATE
 add_dependencies(test_evaluate_verification_history_test test_evaluate_history_append_helper)
 tracemet_add_test(evaluate control_chart_test LABELS unit LIBS tracemet_verification)
 tracemet_add_test(evaluate verification_plan_test LABELS unit LIBS tracemet_verification tracemet_sim)
+# Coverage, E_n quantiles/histogram and flags of `tracemet verify --validate-uncertainty`.
+tracemet_add_test(evaluate uncertainty_validation_test LABELS unit LIBS tracemet_verification)
