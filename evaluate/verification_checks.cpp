@@ -38,6 +38,7 @@ CheckOutcome outcome(const PlanCheck& check, const std::string& plan_id,
                    ? decide_upper_limit(value_mm, U_mm, zone_mm.upper, check.decision_rule)
                    : decide_conformance(value_mm, U_mm, zone_mm, check.decision_rule);
   o.reason = o.decision.reason;
+  o.result_valid = result_valid;
   if (!result_valid) {
     // An invalid result is never a pass, nor proven to fail.
     o.decision.verdict = Verdict::kInconclusive;

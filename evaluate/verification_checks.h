@@ -49,6 +49,7 @@ struct CheckOutcome {
   HistoryRecord record;       // value, U, k, MPE zone (mm), verdict, quantity, extras
   ConformanceDecision decision;
   std::string reason;         // the decision's reason, or why the outcome is inconclusive
+  bool result_valid = true;   // false: the evaluation behind it is not valid (inconclusive)
 };
 
 // The outcomes of `check` (step_error or linearity) from a step evaluation result.

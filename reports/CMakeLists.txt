@@ -8,7 +8,7 @@ add_custom_target(tracemet_build_info
   COMMENT "git commit for report provenance")
 
 add_library(tracemet_reports report_model.cpp html_report.cpp svg_plot.cpp figures.cpp
-  pdf_render.cpp verification_html.cpp ${build_info_cpp})
+  pdf_render.cpp verification_html.cpp uncertainty_validation_html.cpp ${build_info_cpp})
 add_dependencies(tracemet_reports tracemet_build_info)
 target_include_directories(tracemet_reports PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tracemet_reports PUBLIC tracemet_evaluate tracemet_io tracemet_core

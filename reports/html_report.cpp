@@ -1,5 +1,6 @@
 #include "reports/html_report.h"
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -72,12 +73,6 @@ std::string dof_text(const Json& dof) { return dof.is_null() ? "∞" : fixed(dof
 std::string verdict_badge(const std::string& v) {
   const std::string label = v == "not_evaluated" ? "not evaluated" : v;
   return "<span class=\"badge verdict-" + h(v) + "\">" + h(label) + "</span>";
-}
-
-std::string id_safe(const std::string& s) {
-  std::string out;
-  for (const char c : s) out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-') ? c : '_';
-  return out;
 }
 
 const char* kStyle = R"CSS(
@@ -420,6 +415,12 @@ std::string render_html(const Json& r, const ReportFigures& f) {
   for (const auto& t : r["timestamp_fields"]) s << text(t) << " ";
   s << ".</p></body></html>\n";
   return s.str();
+}
+
+std::string id_safe(const std::string& s) {
+  std::string out;
+  for (const char c : s) out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-') ? c : '_';
+  return out;
 }
 
 }  // namespace tracemet::reports

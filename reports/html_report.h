@@ -29,4 +29,8 @@ namespace tracemet::reports {
 // Base64 (RFC 4648, with padding), for data: URIs.
 [[nodiscard]] std::string base64(const std::string& bytes);
 
+// An element id made from a name: characters other than [A-Za-z0-9-] become '_'
+// ("step_error.L1" → "step_error_L1"), as every report page's ids are documented.
+[[nodiscard]] std::string id_safe(const std::string& s);
+
 }  // namespace tracemet::reports

@@ -1,6 +1,5 @@
 #include "reports/verification_html.h"
 
-#include <cctype>
 #include <cstdio>
 #include <sstream>
 
@@ -19,12 +18,6 @@ constexpr const char* kMpeColour = "#d6604d";
 constexpr const char* kLimitColour = "#777";
 
 std::string h(const std::string& s) { return escape_xml(s); }
-
-std::string id_safe(const std::string& s) {
-  std::string out;
-  for (const char c : s) out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-') ? c : '_';
-  return out;
-}
 
 std::string um(double mm, int decimals = 3) {
   char buf[64];

@@ -17,8 +17,17 @@
 //
 // Exit codes: 0 every check passes, 1 any fails, 6 none fails but some are inconclusive;
 // 2/3/4/5 when it could not run.
+//
+// Uncertainty validation (issue 8), not a verification run, nothing appended to a history:
+//   verify PLAN.json --validate-uncertainty N --out DIR [--history H (not used)] [--threads N]
+// repeats every simulated scan N times (N >= 10) with seeds seed + i, the step artefact's true
+// heights drawn from its certificate per repeat, and writes DIR/uncertainty_validation.json and
+// .html: per check the coverage of |value| <= U (the value is an error against the truth) and
+// the distribution of E_n = value / U (evaluate/uncertainty_validation.h). Exit code 0 when no
+// check is flagged, 1 when one is (coverage < 0.90 or > 0.995), 2/3/4/5 when it could not run.
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -30,13 +39,16 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/json_reader.h"
+#include "core/random.h"
 #include "core/sha256.h"
 #include "core/utc_time.h"
 #include "evaluate/control_chart.h"
+#include "evaluate/uncertainty_validation.h"
 #include "evaluate/verification_checks.h"
 #include "evaluate/verification_history.h"
 #include "evaluate/verification_plan.h"
 #include "reports/build_info.h"
+#include "reports/uncertainty_validation_html.h"
 #include "reports/verification_html.h"
 #include "tools/cli_args.h"
 #include "tools/commands.h"
@@ -61,6 +73,7 @@ struct ScanJob {
   sim::SimConfig nominal, simulated;        // kSimulated: the config, and with the fault
   sim::SensorFault fault;
   std::string scan_dir_abs, calibration_abs;  // recorded scans / a plan calibration
+  bool per_scan_report = true;  // false for the repeats of --validate-uncertainty
 };
 
 // The checks this program can evaluate today; the others are named in an error before any work.
@@ -216,8 +229,10 @@ ScanOutcome run_scan_job(const ScanJob& job, const VerificationPlan& plan, const
   if (const PlanCheck* c = report_check(job))
     ev.insert(ev.end(), {"--mpe-um", mm_arg(c->mpe), "--decision-rule", to_string(c->decision_rule)});
   step("evaluate step", ev, run_evaluate);  // its exit code 1 (not all pass) is the checks' business
-  std::printf("== [%s] report\n", s.id.c_str());
-  write_report({"steps.json"}, context, ".", "", fs::path(shown_dir));
+  if (job.per_scan_report) {
+    std::printf("== [%s] report\n", s.id.c_str());
+    write_report({"steps.json"}, context, ".", "", fs::path(shown_dir));
+  }
 
   const Json result = read_json_file("steps.json");
   ScanOutcome out;
@@ -263,18 +278,312 @@ Json check_json(const CheckOutcome& o, const PlanCheck& c, const ControlChart& c
           {"control_chart", to_json(chart)}};
 }
 
+// The provenance verification.json and uncertainty_validation.json share.
+Json plan_json(const VerificationPlan& plan, const std::string& plan_path) {
+  return {{"id", plan.id},
+          {"description", plan.description},
+          {"file", absolute(plan_path)},
+          {"sha256", sha256_file_hex(plan_path)}};
+}
+
+Json software_json() {
+  return {{"name", "tracemet"},
+          {"version", TRACEMET_VERSION},
+          {"git_commit", reports::build_git_commit()},
+          {"git_dirty", reports::build_git_dirty()}};
+}
+
+Json command_line_json(const std::vector<std::string>& args) {
+  Json command_line = Json::array({"tracemet", kCmd});
+  for (const auto& arg : args) command_line.push_back(arg);
+  return command_line;
+}
+
+// ---- --validate-uncertainty N (issue 8) ----
+
+// Fewer repeats give a coverage that is noise (N = 10 resolves 0.1); also the statistics' floor.
+constexpr unsigned long long kMinRepeats = 10;
+// A certified height equals a simulated level's when they agree to rounding (1 pm).
+constexpr double kTruthToleranceMm = 1e-9;
+// Repeat i's artefact draw uses its own stream, Rng(seed_i XOR this), apart from the frames'.
+const std::uint64_t kArtefactDrawStream =
+    seed_from_name("tracemet verify --validate-uncertainty artefact");
+
+// How a simulated scan's artefact varies between repeats. The value of every check is an error
+// against the certificate, and U contains the certificate's u: with the simulated artefact
+// exactly the certificate's values in every repeat, that share of U would cover nothing and the
+// coverage would be biased high. So for a step artefact the simulator's level heights are drawn
+// per repeat from the certificate, h = C + u·z (z ~ N(0, 1), independent per step: the
+// certificate states no correlation) — what the GUM model claims about the artefact.
+struct ArtefactDraw {
+  bool drawn = false;
+  std::string reason;
+  std::vector<std::pair<int, const CertifiedValue*>> levels;  // simulator level ← certified step
+};
+
+ArtefactDraw plan_artefact_draw(const ScanJob& job) {
+  const ArtefactCertificate& cert = job.artefact->certificate;
+  const sim::ArtefactConfig& art = job.simulated.artefact;
+  ArtefactDraw d;
+  if (!cert.is_step_artefact()) {
+    d.reason = "not drawn (" + to_string(cert.type) +
+               " certificate): the simulated artefact is the same in every repeat, its truth is "
+               "not checked against the certificate, and the certificate's u in U covers nothing "
+               "here, so the coverage is biased high by that share";
+    return d;
+  }
+  const std::string w = job.where + ": --validate-uncertainty: ";
+  if (art.type != sim::ArtefactType::kStepMaster)
+    throw InputError(w + "the certificate " + job.artefact->certificate_path +
+                     " is a step artefact but the simulator's artefact is a " +
+                     sim::to_string(art.type) + ": the checks' values would not be errors");
+  // Level j of the simulator is at the sum of the first j jumps above level 0, the reference.
+  std::vector<double> level_mm = {0.0};
+  for (double jump : art.step_master.jumps_mm) level_mm.push_back(level_mm.back() + jump);
+  for (const CertifiedValue& c : cert.steps) {
+    int found = -1;
+    for (std::size_t j = 1; j < level_mm.size(); ++j)
+      if (std::abs(level_mm[j] - c.calibrated_mm) <= kTruthToleranceMm) found = static_cast<int>(j);
+    if (found < 0) {
+      std::string levels;
+      for (std::size_t j = 1; j < level_mm.size(); ++j)
+        levels += (j > 1 ? ", " : "") + std::to_string(level_mm[j] * 1e3);
+      throw InputError(w + "step '" + c.name + "' of " + job.artefact->certificate_path +
+                       " is certified at " + std::to_string(c.calibrated_mm * 1e3) +
+                       " um, and no level of the simulated artefact is there (levels " + levels +
+                       " um above level 0): the validation needs a certificate that holds the "
+                       "simulator's true heights");
+    }
+    d.levels.push_back({found, &c});
+  }
+  d.drawn = true;
+  d.reason =
+      "true heights drawn per repeat from the certificate: h = C + (U/k)·z, z ~ N(0, 1) "
+      "independent per step (the certificate states no correlation)";
+  return d;
+}
+
+// The simulator config of one repeat; `heights_mm` gets the true level heights (null when the
+// artefact is not drawn).
+sim::SimConfig repeat_config(const ScanJob& job, const ArtefactDraw& d, Rng& rng,
+                             Json& heights_mm) {
+  sim::SimConfig config = job.simulated;
+  heights_mm = nullptr;
+  if (!d.drawn) return config;
+  std::vector<double>& jumps = config.artefact.step_master.jumps_mm;
+  std::vector<double> level_mm = {0.0};
+  for (double jump : jumps) level_mm.push_back(level_mm.back() + jump);
+  for (const auto& [level, c] : d.levels)
+    level_mm[static_cast<std::size_t>(level)] =
+        c->calibrated_mm + c->standard_uncertainty_mm() * rng.normal();
+  for (std::size_t j = 0; j < jumps.size(); ++j) jumps[j] = level_mm[j + 1] - level_mm[j];
+  heights_mm = level_mm;
+  return config;
+}
+
+struct CheckSamples {
+  std::string plan_check, kind, quantity, scan_id;
+  std::vector<CoverageSample> samples;
+  Json repeats = Json::array();
+};
+
+int run_validate_uncertainty(const VerificationPlan& plan, const std::string& plan_path,
+                             const std::vector<ScanJob>& jobs, unsigned long long n,
+                             const std::string& out, const std::optional<std::string>& history,
+                             const std::vector<std::string>& args,
+                             const std::optional<std::string>& threads) {
+  // Recorded scans have one set of frames: they cannot be repeated, so their checks are skipped.
+  std::vector<const ScanJob*> simulated;
+  std::vector<ArtefactDraw> draws;
+  Json skipped = Json::array();
+  std::string recorded;
+  for (const ScanJob& job : jobs) {
+    if (job.scan->source == ScanSource::kSimulated) {
+      simulated.push_back(&job);
+      draws.push_back(plan_artefact_draw(job));
+      continue;
+    }
+    Json ids = Json::array();
+    for (const PlanCheck* c : job.checks)
+      for (const std::string& id : c->history_check_ids()) ids.push_back(id);
+    skipped.push_back({{"scan", job.scan->id},
+                       {"checks", ids},
+                       {"reason", "recorded scan: one set of frames, it cannot be repeated"}});
+    recorded += (recorded.empty() ? "" : ", ") + job.scan->id;
+  }
+  if (simulated.empty())
+    throw InputError(plan.path +
+                     ": --validate-uncertainty repeats simulated scans, and every "
+                     "scan this plan's checks use is recorded (" +
+                     recorded +
+                     "): recorded scans cannot be repeated, so there is nothing to validate");
+
+  UncertaintyValidationOptions options;
+  options.min_repeats = static_cast<int>(kMinRepeats);
+  StagedDirectory staged{fs::path(out)};
+  const fs::path staging = fs::absolute(staged.path());
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<std::string> order;
+  std::map<std::string, CheckSamples> by_check;
+  Json scan_list = Json::array();
+  for (std::size_t j = 0; j < simulated.size(); ++j) {
+    const ScanJob& job = *simulated[j];
+    PlanScan scan = *job.scan;
+    ScanJob repeat = job;
+    repeat.scan = &scan;
+    repeat.per_scan_report = false;  // the statistics need the values only
+    Json repeats = Json::array(), calibration_source;
+    for (unsigned long long i = 0; i < n; ++i) {
+      scan.seed = job.scan->seed + i;  // mod 2^64; repeat 0 is the plan's own seed
+      Rng rng(scan.seed ^ kArtefactDrawStream);
+      Json heights;
+      repeat.simulated = repeat_config(job, draws[j], rng, heights);
+      const auto t0 = std::chrono::steady_clock::now();
+      const fs::path dir = staging / "repeats" / job.scan->id / std::to_string(i);
+      ScanOutcome o = run_scan_job(
+          repeat, plan, dir,
+          (fs::path(out) / "repeats" / job.scan->id / std::to_string(i)).string(), args, threads);
+      for (const CheckOutcome& c : o.outcomes) {
+        if (!c.result_valid)
+          throw NumericalError(job.where + ": --validate-uncertainty: repeat " + std::to_string(i) +
+                               " (seed " + std::to_string(scan.seed) + "): " + c.reason +
+                               "; the validation stops rather than give a coverage of the valid "
+                               "repeats only");
+        CheckSamples& cs = by_check[c.record.check_id];
+        if (cs.samples.empty()) {
+          order.push_back(c.record.check_id);
+          cs = {c.plan_check_id, to_string(c.kind), c.record.quantity, job.scan->id, {},
+                Json::array()};
+        }
+        cs.samples.push_back(
+            {c.record.value_mm, c.record.expanded_uncertainty_mm, c.record.coverage_factor});
+        cs.repeats.push_back({{"repeat", i},
+                              {"seed", scan.seed},
+                              {"value_mm", c.record.value_mm},
+                              {"U_mm", c.record.expanded_uncertainty_mm},
+                              {"k", c.record.coverage_factor}});
+      }
+      calibration_source = o.info["calibration"]["source"];
+      const double seconds =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      repeats.push_back({{"repeat", i},
+                         {"seed", scan.seed},
+                         {"scan_id", o.info["scan_id"]},
+                         {"artefact_heights_mm", heights},
+                         {"elapsed_s", seconds}});
+      fs::remove_all(dir);  // ~10 MB of frames and cloud per repeat
+      std::printf("== [%s] repeat %llu of %llu (seed %llu) done in %.1f s\n", job.scan->id.c_str(),
+                  i + 1, n, static_cast<unsigned long long>(scan.seed), seconds);
+      std::fflush(stdout);
+    }
+    Json info = {
+        {"id", job.scan->id},
+        {"preset", job.scan->sensor_preset.empty() ? Json(nullptr) : Json(job.scan->sensor_preset)},
+        {"config",
+         job.scan->sensor_config_path.empty() ? Json(nullptr) : Json(job.scan->sensor_config_path)},
+        {"fault", job.scan->fault.given ? sim::to_json(job.fault) : Json(nullptr)},
+        {"plan_seed", job.scan->seed},
+        {"calibration_source", calibration_source},
+        {"artefact", job.artefact->id},
+        {"artefact_draw", {{"drawn", draws[j].drawn}, {"reason", draws[j].reason}}},
+        {"repeats", repeats}};
+    scan_list.push_back(std::move(info));
+  }
+  fs::remove_all(staging / "repeats");
+
+  Json checks = Json::array(), flagged = Json::array();
+  for (const std::string& id : order) {
+    const CheckSamples& cs = by_check.at(id);
+    Json c = to_json(summarize_coverage(id, cs.samples, options));
+    c["plan_check"] = cs.plan_check;
+    c["kind"] = cs.kind;
+    c["quantity"] = cs.quantity;
+    c["scan"] = cs.scan_id;
+    c["repeats"] = cs.repeats;
+    if (c["flag"] != "ok") flagged.push_back(id);
+    checks.push_back(std::move(c));
+  }
+  const int exit_code = flagged.empty() ? 0 : static_cast<int>(ExitCode::kFailure);
+  const double elapsed =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const std::string reason = std::to_string(checks.size()) + " checks over " + std::to_string(n) +
+                             " repeats: " + std::to_string(checks.size() - flagged.size()) +
+                             " ok, " + std::to_string(flagged.size()) + " flagged";
+  const Json validation = {
+      {"schema", reports::kUncertaintyValidationSchema},
+      {"plan", plan_json(plan, plan_path)},
+      {"run",
+       {{"time_utc", utc_now_iso8601()},
+        {"elapsed_s", elapsed},
+        {"software", software_json()},
+        {"command_line", command_line_json(args)}}},
+      {"repeats", n},
+      {"seeds",
+       "repeat i (0-based) of a simulated scan with plan seed s is simulated with seed "
+       "s + i (mod 2^64; repeat 0 uses the plan's own seed); its artefact heights are "
+       "drawn from Rng(s + i XOR seed_from_name(\"tracemet verify "
+       "--validate-uncertainty artefact\"))"},
+      {"error_definition",
+       "each check's value is its error against the truth: step_error E = H - C "
+       "against the certificate (which holds the drawn truth's mean), "
+       "linearity's largest deviation from the line (true value ~0); "
+       "coverage = fraction of |value| <= U, E_n = value / U"},
+      {"options", to_json(options)},
+      {"history",
+       {{"file", history ? Json(absolute(*history)) : Json(nullptr)},
+        {"appended", false},
+        {"note", "an uncertainty validation is not a verification run: nothing is appended"}}},
+      {"scans", scan_list},
+      {"skipped_scans", skipped},
+      {"checks", checks},
+      {"overall", {{"flagged", flagged}, {"exit_code", exit_code}, {"reason", reason}}}};
+  write_files_atomic({{(staging / "uncertainty_validation.json").string(), dump_json(validation)},
+                      {(staging / "uncertainty_validation.html").string(),
+                       reports::render_uncertainty_validation_html(validation)}});
+  staged.commit();
+
+  std::printf("uncertainty validation %s: %llu repeats in %.0f s\n", plan.id.c_str(), n, elapsed);
+  for (const Json& c : checks)
+    std::printf("  %-22s coverage %.3f [%.3f, %.3f] (%d of %d)  E_n mean %+.3f std %.3f  %s\n",
+                c["check_id"].get<std::string>().c_str(), c["coverage"].get<double>(),
+                c["coverage_interval_95"][0].get<double>(),
+                c["coverage_interval_95"][1].get<double>(), c["covered"].get<int>(),
+                c["n"].get<int>(), c["en"]["mean"].get<double>(), c["en"]["std"].get<double>(),
+                c["flag"].get<std::string>().c_str());
+  for (const Json& sk : skipped)
+    std::printf("  skipped scan %s: %s\n", sk["scan"].get<std::string>().c_str(),
+                sk["reason"].get<std::string>().c_str());
+  std::printf("%s\nhistory: not appended (not a verification run)\nreport: %s\n        %s\n",
+              reason.c_str(), (fs::path(out) / "uncertainty_validation.json").string().c_str(),
+              (fs::path(out) / "uncertainty_validation.html").string().c_str());
+  return exit_code;
+}
+
 }  // namespace
 
 int run_verify(const std::vector<std::string>& args) {
-  const ParsedArgs a = parse_args(kCmd, args, {"--history", "--out", "--threads"});
+  const ParsedArgs a =
+      parse_args(kCmd, args, {"--history", "--out", "--threads", "--validate-uncertainty"});
   if (a.positional.size() != 1)
     throw UsageError(kCmd + ": expected one PLAN.json argument, got " +
                      std::to_string(a.positional.size()));
   const std::string plan_path = a.positional[0];
-  const std::string history_path = absolute(a.require(kCmd, "--history"));
+  const std::optional<std::string> repeats = a.get("--validate-uncertainty");
+  // A validation appends nothing, so it needs no history.
+  const std::optional<std::string> history_arg =
+      repeats ? a.get("--history") : std::optional<std::string>(a.require(kCmd, "--history"));
+  const std::string history_path = history_arg ? absolute(*history_arg) : std::string();
   const std::string out = a.require(kCmd, "--out");
   const std::optional<std::string> threads = a.get("--threads");
   if (threads) (void)parse_unsigned(kCmd, "--threads", *threads);
+  unsigned long long n = 0;
+  if (repeats) {
+    n = parse_unsigned(kCmd, "--validate-uncertainty", *repeats);
+    if (n < kMinRepeats)
+      throw UsageError(kCmd + ": --validate-uncertainty " + *repeats + ": at least " +
+                       std::to_string(kMinRepeats) +
+                       " repeats (a coverage from fewer is noise; 200 resolve it to ~0.015)");
+  }
 
   // Everything that can be checked is checked before anything is written.
   PlanReadOptions read_options;
@@ -284,6 +593,12 @@ int run_verify(const std::vector<std::string>& args) {
   std::vector<std::string> input_dirs;
   for (const ScanJob& j : jobs)
     if (!j.scan_dir_abs.empty()) input_dirs.push_back(j.scan_dir_abs);
+  if (repeats) {
+    std::vector<std::string> inputs = {plan_path};
+    if (history_arg) inputs.push_back(history_path);
+    check_output_path(kCmd, out, inputs, input_dirs);
+    return run_validate_uncertainty(plan, plan_path, jobs, n, out, history_arg, args, threads);
+  }
   check_output_path(kCmd, out, {plan_path, history_path}, input_dirs);
   check_history(history_path);
 
@@ -337,25 +652,16 @@ int run_verify(const std::vector<std::string>& args) {
       " inconclusive";
   Json scan_list = Json::array();
   for (const ScanOutcome& s : scans) scan_list.push_back(s.info);
-  Json command_line = Json::array({"tracemet", kCmd});
-  for (const auto& arg : args) command_line.push_back(arg);
+  Json plan_info = plan_json(plan, plan_path);
+  plan_info["decision_rule"] = to_string(plan.decision_rule);
   const Json verification = {
       {"schema", reports::kVerificationSchema},
-      {"plan",
-       {{"id", plan.id},
-        {"description", plan.description},
-        {"file", absolute(plan_path)},
-        {"sha256", sha256_file_hex(plan_path)},
-        {"decision_rule", to_string(plan.decision_rule)}}},
+      {"plan", plan_info},
       {"run",
        {{"run_id", run_id},
         {"time_utc", time_utc},
-        {"software",
-         {{"name", "tracemet"},
-          {"version", TRACEMET_VERSION},
-          {"git_commit", commit},
-          {"git_dirty", reports::build_git_dirty()}}},
-        {"command_line", command_line}}},
+        {"software", software_json()},
+        {"command_line", command_line_json(args)}}},
       {"history",
        {{"file", history_path},
         {"records_before", records_before},

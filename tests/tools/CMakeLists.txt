@@ -21,3 +21,13 @@ add_dependencies(test_tools_budget_scan_test tracemet)
 tracemet_add_test(tools verify_cli_test LABELS integration TIMEOUT 900
   LIBS tracemet_verification tracemet_core)
 add_dependencies(test_tools_verify_cli_test tracemet)
+# tracemet verify --validate-uncertainty (issue 8): 10 repeats of the default plan, the
+# mechanics and bad input (~2 min on two idle cores, longer on a shared machine).
+tracemet_add_test(tools validate_uncertainty_cli_test LABELS integration TIMEOUT 1800
+  LIBS tracemet_core)
+add_dependencies(test_tools_validate_uncertainty_cli_test tracemet)
+# Its acceptance (label "slow", not in the default run; ~30 min on two cores): 200 repeats of
+# the default plan, the coverage of every step_error check in [0.93, 0.98].
+tracemet_add_test(tools validate_uncertainty_slow_test LABELS slow TIMEOUT 7200
+  LIBS tracemet_core)
+add_dependencies(test_tools_validate_uncertainty_slow_test tracemet)
