@@ -3,8 +3,10 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "core/error.h"
+#include "core/random.h"
 
 namespace tracemet {
 
@@ -28,6 +30,25 @@ ConformanceDecision decide_upper_limit(double value, double U, double upper, Dec
   return d;
 }
 
+// The p-quantile of max_i |Z_i| for Z ~ N(0, V): the half-width that holds every component's
+// error at once with probability p. V may be singular (the deviations from a fitted line have
+// rank n − 2), so Z = Q·√Λ·z from its eigen-decomposition. A seeded Monte Carlo: the same V
+// gives the same bound (its relative scatter for p = 0.95 and 20000 draws is ~0.5 %).
+double simultaneous_bound(const Eigen::MatrixXd& v, double p) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(0.5 * (v + v.transpose()));
+  const Eigen::MatrixXd a = eig.eigenvectors() * eig.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
+  Rng rng(seed_from_name("tracemet linearity simultaneous bound"));
+  std::vector<double> maxima(kSimultaneousBoundDraws);
+  Eigen::VectorXd z(v.rows());
+  for (double& m : maxima) {
+    for (int i = 0; i < z.size(); ++i) z[i] = rng.normal();
+    m = (a * z).cwiseAbs().maxCoeff();
+  }
+  const std::size_t k = static_cast<std::size_t>(std::ceil(p * maxima.size())) - 1;
+  std::nth_element(maxima.begin(), maxima.begin() + k, maxima.end());
+  return maxima[k];
+}
+
 CheckOutcome outcome(const PlanCheck& check, const std::string& plan_id,
                      const std::string& check_id, const std::string& quantity, double value_mm,
                      double U_mm, double k, const ToleranceZone& zone_mm, bool result_valid) {
@@ -38,6 +59,7 @@ CheckOutcome outcome(const PlanCheck& check, const std::string& plan_id,
                    ? decide_upper_limit(value_mm, U_mm, zone_mm.upper, check.decision_rule)
                    : decide_conformance(value_mm, U_mm, zone_mm, check.decision_rule);
   o.reason = o.decision.reason;
+  o.result_valid = result_valid;
   if (!result_valid) {
     // An invalid result is never a pass, nor proven to fail.
     o.decision.verdict = Verdict::kInconclusive;
@@ -143,11 +165,12 @@ std::vector<CheckOutcome> step_check_outcomes(const Json& step_result, const Pla
   int worst = 0;
   deviation.cwiseAbs().maxCoeff(&worst);
   const double u = std::sqrt(std::max(0.0, v_dev(worst, worst)));
+  const double u_max = std::sqrt(std::max(0.0, v_dev.diagonal().maxCoeff()));
+  const double U = simultaneous_bound(v_dev, kLinearityCoverageProbability);
   const double mpe_mm = check.mpe / 100.0 * full_scale_mm;
   const ToleranceZone zone{0.0, mpe_mm};
   CheckOutcome o = outcome(check, plan_id, check.id, "linearity: largest deviation from the line",
-                           max_deviation_mm, kLinearityCoverageFactor * u,
-                           kLinearityCoverageFactor, zone, valid);
+                           max_deviation_mm, U, u_max > 0.0 ? U / u_max : 0.0, zone, valid);
   o.record.extras_json = Json(
       {{"rule", to_string(check.decision_rule)},
        {"linearity_percent", lin.number("linearity_percent")},
@@ -156,6 +179,11 @@ std::vector<CheckOutcome> step_check_outcomes(const Json& step_result, const Pla
        {"slope", lin.number("slope")},
        {"intercept_mm", lin.number("intercept_mm")},
        {"worst_level_index", worst},
+       {"u_worst_level_mm", u},
+       {"u_max_level_mm", u_max},
+       {"U_method", "simultaneous bound: the p-quantile of max_i |Z_i|, Z ~ N(0, Cov(deviations)), "
+                    "by a seeded Monte Carlo of " + std::to_string(kSimultaneousBoundDraws) +
+                        " draws"},
        {"acceptance_zone_mm", {o.decision.acceptance_lower, o.decision.acceptance_upper}},
        {"reason", o.reason}})
       .dump();

@@ -9,9 +9,13 @@
 //   linearity   one outcome ("<id>"): value = ΔY_max, the largest |deviation| of the measured
 //               heights from their least-squares line against the certified ones (seed 003
 //               eq 21), in mm; zone [0, mpe_percent/100 · FS] with FS the certified full scale;
-//               U = k·u(Δ_i*) at the level i* of the largest deviation, k = 2, with
-//               Cov(Δ) = (I − P) V_E (I − P)ᵀ: Δ = (I − P) y for the hat matrix P of the line
-//               fit over x = (0, C_1..C_n), and since (I − P) x = 0, Δ = (I − P)(y − x) =
+//               U = the 95 % simultaneous bound of the deviations' errors: the 0.95-quantile
+//               of max_i |Z_i|, Z ~ N(0, Cov(Δ)), so that |ΔY_max − ΔY_max,true| ≤
+//               max_i |Δ_i − Δ_i,true| ≤ U with probability 0.95 (a maximum of |Δ_i| is not
+//               covered by k·u of one level: 2u at the worst level covered 0.84 of 200
+//               simulated repeats); k is recorded as U / max_i u(Δ_i) (between 1.96 and
+//               Šidák's Φ⁻¹((1 + 0.95^(1/n)) / 2)). Cov(Δ) = (I − P) V_E (I − P)ᵀ: Δ = (I − P) y for the hat matrix P of
+//               the line fit over x = (0, C_1..C_n), and since (I − P) x = 0, Δ = (I − P)(y − x) =
 //               (I − P) E, so the covariance V_E of the errors (error.* outputs of the
 //               evaluation's GUM result, certificate included; E_0 = 0 for the reference level)
 //               propagates exactly, to first order in the certified values' uncertainty.
@@ -44,9 +48,10 @@
 
 namespace tracemet {
 
-// Coverage factor of the linearity's U (normal distribution, p ≈ 95 %; the step errors carry
-// their own k from the evaluation).
-inline constexpr double kLinearityCoverageFactor = 2.0;
+// Coverage probability of the linearity's U (the step errors carry their own U and k from the
+// evaluation), and the Monte Carlo draws of its simultaneous bound.
+inline constexpr double kLinearityCoverageProbability = 0.95;
+inline constexpr int kSimultaneousBoundDraws = 20000;
 
 struct CheckOutcome {
   std::string plan_check_id;  // the plan check this outcome belongs to
@@ -54,6 +59,7 @@ struct CheckOutcome {
   HistoryRecord record;       // value, U, k, MPE zone (mm), verdict, quantity, extras
   ConformanceDecision decision;
   std::string reason;         // the decision's reason, or why the outcome is inconclusive
+  bool result_valid = true;   // false: the evaluation behind it is not valid (inconclusive)
 };
 
 // The outcomes of `check` (step_error or linearity) from a step evaluation result.

@@ -1,5 +1,7 @@
 tracemet_add_test(evaluate certificate_test LABELS unit LIBS tracemet_evaluate tracemet_sim)
 tracemet_add_test(evaluate decision_test LABELS unit LIBS tracemet_evaluate)
+# Checks from synthetic results: the linearity's simultaneous bound, sphere spacing outcomes.
+tracemet_add_test(evaluate verification_checks_test LABELS unit LIBS tracemet_verification)
 tracemet_add_test(evaluate parallel_planes_test LABELS unit LIBS tracemet_evaluate)
 # Master-piece frame chain (seed 001 eq 23): 3-2-1 datum frames, eq 23 against robot errors,
 # covariance honesty over 200 simulated campaigns (~4 s CPU).
@@ -45,3 +47,5 @@ target_compile_definitions(test_evaluate_verification_history_test PRIVATE
 add_dependencies(test_evaluate_verification_history_test test_evaluate_history_append_helper)
 tracemet_add_test(evaluate control_chart_test LABELS unit LIBS tracemet_verification)
 tracemet_add_test(evaluate verification_plan_test LABELS unit LIBS tracemet_verification tracemet_sim)
+# Coverage, E_n quantiles/histogram and flags of `tracemet verify --validate-uncertainty`.
+tracemet_add_test(evaluate uncertainty_validation_test LABELS unit LIBS tracemet_verification)
