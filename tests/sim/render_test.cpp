@@ -196,9 +196,23 @@ TEST(Render, StripeStaysInsideTheRoiOfEveryPreset) {
     const auto artefact = make_artefact(c.artefact);
     const FrameRenderer renderer(c, *artefact);
     const ScanPlan plan = plan_scan(c, *artefact);
+    // Readings and the lit pixels each must show: the artefacts under the whole line light more
+    // pixels than the ROI is wide (a stripe at least a pixel thick across it). The ball bar's
+    // line is empty between and beside its balls: the frames through the ball centres must
+    // light more than the ball's chord, 2r·m pixels; the other frames are checked for rows only.
+    std::vector<std::pair<double, int>> readings;
+    const bool ball_bar = c.artefact.type == ArtefactType::kBallBar;
+    for (int frame : {0, plan.frames / 4, plan.frames / 2, 3 * plan.frames / 4, plan.frames - 1})
+      readings.emplace_back(plan.position_mm(frame), ball_bar ? 0 : c.roi.width);
+    if (ball_bar) {
+      const int chord_px = static_cast<int>(2.0 * c.artefact.ball_bar.radius_mm * c.camera.params[0]);
+      for (const Eigen::Vector3d& centre :
+           {c.artefact.ball_bar.centre_a_mm, c.artefact.ball_bar.centre_b_mm})
+        readings.emplace_back(reading_through(c, centre), chord_px);
+    }
     int row_min = c.roi.height, row_max = -1;
-    for (int frame : {0, plan.frames / 4, plan.frames / 2, 3 * plan.frames / 4, plan.frames - 1}) {
-      const cv::Mat m = renderer.mean_electrons(plan.position_mm(frame));
+    for (const auto& [reading, min_lit] : readings) {
+      const cv::Mat m = renderer.mean_electrons(reading);
       int lit = 0;
       for (int r = 0; r < m.rows; ++r) {
         for (int col = 0; col < m.cols; ++col) {
@@ -210,7 +224,9 @@ TEST(Render, StripeStaysInsideTheRoiOfEveryPreset) {
           }
         }
       }
-      EXPECT_GT(lit, c.roi.width) << name << " frame " << frame;
+      if (min_lit > 0) {
+        EXPECT_GT(lit, min_lit) << name << " reading " << reading;
+      }
     }
     EXPECT_GE(row_min, kMarginRows) << name;
     EXPECT_LT(row_max, c.roi.height - kMarginRows) << name;
