@@ -213,16 +213,17 @@ StepEvaluation evaluate_steps(const PointCloud& cloud, const ArtefactCertificate
   for (int j = 0; j < num_levels; ++j) {
     EvaluatedLevel& level = ev.levels[j];
     level.fit = fit.levels[j];
-    double sw = 0, swr = 0;
+    // s_j² = mean ψ² (ψ = w·r; least squares: the mean square residual): the Type A estimate
+    // of E[ψ²], the sandwich's meat (parallel_planes.h).
+    double s_psi2 = 0;
     std::size_t active = 0;
     for (std::size_t t = 0; t < central[j].size(); ++t) {
       const double w = fit.weights[j][t];
       const double r = fit.normal.dot(pts[central[j][t]]) - fit.levels[j].offset_mm;
-      sw += w;
-      swr += w * r * r;
+      s_psi2 += w * r * w * r;
       active += w > 0;
     }
-    level.residual_variance_mm2 = swr / sw;
+    level.residual_variance_mm2 = s_psi2 / static_cast<double>(central[j].size());
     level_dof[j] = std::max<double>(1.0, static_cast<double>(active) - 1.0);
   }
 
@@ -239,20 +240,32 @@ StepEvaluation evaluate_steps(const PointCloud& cloud, const ArtefactCertificate
   const int n_theta = terms.calibration_parameters();
   Eigen::MatrixXd v_prop = Eigen::MatrixXd::Zero(K, K), v_a = Eigen::MatrixXd::Zero(K, K);
   Eigen::MatrixXd sens = Eigen::MatrixXd::Zero(K, n_theta);
-  Eigen::Matrix<double, 3, Eigen::Dynamic> g(3, K), d_p_d_theta(3, n_theta);
+  Eigen::Matrix<double, 3, Eigen::Dynamic> g(3, K), tangential(3, K), d_p_d_theta(3, n_theta);
+  Eigen::VectorXd a(K);
   for (int j = 0; j < num_levels; ++j) {
     const double s2 = ev.levels[j].residual_variance_mm2;
     for (std::size_t t = 0; t < central[j].size(); ++t) {
-      const double w = fit.weights[j][t];
-      if (w == 0.0) continue;
+      // Every point, also those the robust loss rejects: each could have been in or out.
       const std::size_t i = central[j][t];
       const Eigen::Vector3d& p = pts[i];
-      for (int k = 0; k < K; ++k) g.col(k) = fit.height_gradient(step_level[k], reference, j, w, p);
-      const Eigen::RowVectorXd gn = fit.normal.transpose() * g;
-      v_a += s2 * gn.transpose() * gn;
+      for (int k = 0; k < K; ++k) {
+        const HeightInfluence f = fit.height_influence(step_level[k], reference, j, t, p);
+        a(k) = f.normal_coefficient;
+        tangential.col(k) = f.tangential;
+      }
+      v_a += s2 * a * a.transpose();
       Eigen::Matrix3d cov_i;
-      if (terms.random_covariance(i, &cov_i)) v_prop += g.transpose() * cov_i * g;
-      if (terms.calibration_jacobian(i, &d_p_d_theta)) sens += g.transpose() * d_p_d_theta;
+      if (terms.random_covariance(i, &cov_i)) {
+        // The M-estimator's sandwich for this point's noise (parallel_planes.h).
+        const double wr = fit.random_weight(j, t, std::sqrt(fit.normal.dot(cov_i * fit.normal)));
+        g = fit.normal * (wr * a.transpose()) + tangential;
+        v_prop += g.transpose() * cov_i * g;
+      }
+      if (terms.calibration_jacobian(i, &d_p_d_theta)) {
+        // The derivative (ψ'): the calibration error moves every point the same smooth way.
+        g = fit.normal * (fit.slopes[j][t] * a.transpose()) + tangential;
+        sens += g.transpose() * d_p_d_theta;
+      }
     }
   }
   summary.stripe_mismatch_px = terms.finish("step evaluation", options.max_stripe_mismatch_px);

@@ -18,15 +18,19 @@
 //     inputs:  δ = (δ_1..δ_K), joint block "fit": the random error of the fitted heights, its
 //                covariance either propagated from the per-point random covariances V_i (PLY
 //                cxx..czz, or from sigma_px through the calibration's Jacobian when the cloud has
-//                none) as Σ_i g_ki V_i g_liᵀ, g = ∂h/∂p_i (parallel_planes.h), or the Type A
-//                estimate Σ_i (n·g_ki)(n·g_li) s_j² from the residual variance s_j² of each level,
-//                whichever has the larger trace (both are reported; the Type A one carries
+//                none) as the robust fit's sandwich Σ_i g_ki V_i g_liᵀ, g the random gradient of
+//                parallel_planes.h (the influence a_i of the point times √E[ψ²]/σ_i for its σ_i
+//                along n: for least squares g = ∂h/∂p_i; holding Tukey's weights fixed made u
+//                ~2 % small), or the Type A estimate Σ_i a_ki a_li s_j², s_j² = mean ψ² of each
+//                level (least squares: the mean square residual), whichever has the larger trace
+//                (both are reported; the Type A one carries
 //                ν = min_j (n_j − 1)). Points are taken as independent: the stage term's
 //                correlation within a frame is not in the PLY (it moves points along n_d, in the
 //                level planes, so its effect on heights is second order).
 //              θ, joint block "calibration": every sensor parameter with the calibration's joint
-//                covariance. S_k = Σ_i g_ki·∂p_i/∂θ (triangulate/point_uncertainty.h
-//                point_jacobian_at at every fitted point): the calibration error is the same for
+//                covariance. S_k = Σ_i g_ki·∂p_i/∂θ, g = ∂h/∂p_i (the derivative, with ψ':
+//                parallel_planes.h; triangulate/point_uncertainty.h point_jacobian_at at every
+//                fitted point): the calibration error is the same for
 //                all points, so it does not average out (a scale error scales every height).
 //                Only with a calibration that has a covariance; else omitted with a warning.
 //              T (°C, u from the user) and α (1/K, certificate): thermal expansion of the
@@ -105,7 +109,9 @@ struct EvaluatedLevel {
                                     // (step_axis before its projection into the planes)
   double edge_band_mm = 0.0;        // excluded at each end
   ParallelPlaneLevel fit;           // offset, weights summary, residual RMS / PV, σ̂
-  double residual_variance_mm2 = 0.0;  // s_j² (weighted mean square residual, Type A)
+  // s_j² = mean of ψ² = (w·r)² over the central part (least squares: the mean square residual),
+  // the Type A estimate of the sandwich's E[ψ²].
+  double residual_variance_mm2 = 0.0;
 };
 
 struct EvaluatedStep {

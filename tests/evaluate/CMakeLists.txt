@@ -45,3 +45,8 @@ target_compile_definitions(test_evaluate_verification_history_test PRIVATE
 add_dependencies(test_evaluate_verification_history_test test_evaluate_history_append_helper)
 tracemet_add_test(evaluate control_chart_test LABELS unit LIBS tracemet_verification)
 tracemet_add_test(evaluate verification_plan_test LABELS unit LIBS tracemet_verification tracemet_sim)
+# Measurement program for the step evaluation's random term (not a ctest entry; see its header).
+add_executable(step_fit_u_measure step_fit_u_measure.cpp)
+target_link_libraries(step_fit_u_measure PRIVATE tracemet_evaluate tracemet_sim
+  tracemet_triangulate tracemet_io tracemet_core)
+target_compile_definitions(step_fit_u_measure PRIVATE TRACEMET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
