@@ -49,3 +49,9 @@ tracemet_add_test(evaluate control_chart_test LABELS unit LIBS tracemet_verifica
 tracemet_add_test(evaluate verification_plan_test LABELS unit LIBS tracemet_verification tracemet_sim)
 # Coverage, E_n quantiles/histogram and flags of `tracemet verify --validate-uncertainty`.
 tracemet_add_test(evaluate uncertainty_validation_test LABELS unit LIBS tracemet_verification)
+# Measurement program for the step evaluation's random term (not a ctest entry, not built by
+# default: `cmake --build build --target step_fit_u_measure`; see its header).
+add_executable(step_fit_u_measure EXCLUDE_FROM_ALL step_fit_u_measure.cpp)
+target_link_libraries(step_fit_u_measure PRIVATE tracemet_evaluate tracemet_sim
+  tracemet_triangulate tracemet_io tracemet_core)
+target_compile_definitions(step_fit_u_measure PRIVATE TRACEMET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
