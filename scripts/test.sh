@@ -2,8 +2,9 @@
 # Fresh machine to passing tests: installs the dependencies, builds, runs the ctest suites.
 # Extra arguments go to ctest (e.g. -L accuracy, -R stripe). Without arguments every suite runs
 # except those labelled `slow` (statistical checks over many rendered data sets, ~25 min on two
-# cores, plus ~30 min for the uncertainty validation of the default plan): run those with `scripts/test.sh -L slow`. The default run ends with `tracemet verify` of
-# the default plan (exit code 1 / 6 when a check fails / is inconclusive).
+# cores, plus ~1 h for the uncertainty validation of the default plan): run those with
+# `scripts/test.sh -L slow`. The default run ends with `tracemet verify` of the default plan
+# (exit code 1 / 6 when a check fails / is inconclusive).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$root/scripts/install-deps.sh"

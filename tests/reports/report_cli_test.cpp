@@ -25,6 +25,10 @@ using test::run_tracemet;
 
 // Issue 2 acceptance: every step height of the default step master within 1 µm of the truth.
 constexpr double kStepErrorToleranceMm = 1.0e-3;
+// Smallest Type A ν of a step height: the central third of every 0.5 mm level of the default
+// step master holds ~16 frames of ~700+ columns (11077 points − 1 measured on seed 1's
+// smallest level); 1000 leaves room for other seeds while proving it is not a handful.
+constexpr double kMinTypeADof = 1000.0;
 // The MPE of the demo and of this test (µm), the issue-2 accuracy above.
 constexpr const char* kMpeUm = "1";
 constexpr const char* kPart = "<script>alert(1)</script>";
@@ -121,7 +125,12 @@ TEST_F(ReportCli, ReportValidatesAgainstTheSchemaAndHoldsRealValues) {
     EXPECT_GT(s["height"]["u"].get<double>(), 0.0);
     EXPECT_NEAR(s["height"]["U"].get<double>(),
                 s["height"]["k"].get<double>() * s["height"]["u"].get<double>(), 1e-15);
-    EXPECT_TRUE(s["height"]["dof"].is_null());  // ν = ∞ (propagated from the point covariances)
+    // ν = ∞ when the random term is propagated from the point covariances; the Type A estimate
+    // (chosen when its trace is the larger) has ν = min over the levels of (points − 1), over
+    // kMinTypeADof on this scan, and ν_eff cannot be smaller (the other inputs have ν = ∞).
+    if (!s["height"]["dof"].is_null()) {
+      EXPECT_GT(s["height"]["dof"].get<double>(), kMinTypeADof) << s["name"];
+    }
     EXPECT_EQ(s["verdict"], "pass");
   }
 

@@ -11,10 +11,11 @@
 // 0.087 (binomial, 186..196 of 200 inside), so four independent checks would miss it in ~30 %
 // of seed sets; the seeds are fixed, so this test's outcome is reproducible, and its figures
 // are printed.
-// Measured 2026-12-24 (seeds 1..200, 30 min on two shared cores): L1 0.930, L2 0.960, L3 0.940,
-// L4 0.925 — L4 one repeat (185 of 200) below the band, so this test fails today: the step
-// errors scatter 4-6 % more than U(E) states (docs/uncertainty.md "Validation of a plan's
-// uncertainties"). The band is the issue's and is not widened here.
+// Measured 2026-12-24 (seeds 1..200): before the robust fit's u became the M-estimator
+// sandwich (evaluate/parallel_planes.h) L1 0.930, L2 0.960, L3 0.940, L4 0.925 (one repeat
+// below the band); after it L1 0.935, L2 0.965, L3 0.940, L4 0.940 (29 min for the step master's
+// 200 repeats on two shared cores, measured with a copy of the plan without the ball bar, whose
+// repeats are independent of the step checks'). The band is the issue's and is not widened.
 // The linearity and sphere-spacing checks' coverages are printed, not asserted (the issue
 // accepts step heights). Since the run above the linearity's U is the 95 % simultaneous bound of
 // the deviations (evaluate/verification_checks.h; before, 2u at the worst level covered 0.84),
