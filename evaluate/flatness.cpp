@@ -164,28 +164,6 @@ std::vector<std::size_t> iota(std::size_t n) {
 
 // ---- Monte Carlo ----------------------------------------------------------------------------
 
-std::uint64_t splitmix64(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
-
-// F with F·Fᵀ = C (uncertainty::covariance_factor). InputError naming the point when C is
-// non-finite or not positive semi-definite.
-Eigen::Matrix3d point_covariance_factor(const Eigen::Matrix3d& c, std::size_t point) {
-  if (!c.allFinite())
-    throw InputError("flatness: point " + std::to_string(point) +
-                     " has a non-finite covariance term");
-  Eigen::Vector3d l;
-  const Eigen::Matrix3d f = uncertainty::covariance_factor(c, &l);
-  if (l(0) < -kPsdTolerance * std::max(l(2), 0.0) || l(2) < 0.0)
-    throw InputError("flatness: point " + std::to_string(point) +
-                     ": covariance is not positive semi-definite (eigenvalue " + fmt(l(0)) +
-                     " mm²)");
-  return f;
-}
-
 // kLargestFraction: the indices of `used` kept after removing the ⌊fraction·n⌋ with the largest
 // |residual| from `fit` (into *removed when given), and the refit of the kept ones.
 std::vector<std::size_t> remove_largest_fraction(const Points& points,
@@ -414,7 +392,8 @@ FlatnessResult evaluate_flatness(const std::vector<Eigen::Vector3d>& points,
     std::vector<Eigen::Matrix3d> factor(sampled.size());
     for (std::size_t k = 0; k < sampled.size(); ++k) {
       const std::size_t i = trim_per_trial ? k : used[k];
-      factor[k] = point_covariance_factor(covariances[i], i);
+      factor[k] = uncertainty::point_covariance_factor(
+          covariances[i], "flatness: point " + std::to_string(i), kPsdTolerance);
     }
     const int m = options.monte_carlo_trials;
     const std::vector<std::size_t> all = iota(sampled.size());

@@ -12,6 +12,7 @@
 #include "calib/pose.h"
 #include "camera/camera.h"
 #include "core/error.h"
+#include "core/random.h"
 #include "core/file_util.h"
 #include "core/sha256.h"
 #include "io/image_io.h"
@@ -32,13 +33,6 @@ enum Stream : std::uint64_t {
   kLaserNoise = 4,
   kMotionNoise = 5
 };
-
-std::uint64_t splitmix64(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
 
 std::uint64_t image_seed(std::uint64_t seed, std::uint64_t stream, std::uint64_t index) {
   return splitmix64(splitmix64(splitmix64(seed) ^ (0xD1B54A32D192ED03ull * stream)) ^

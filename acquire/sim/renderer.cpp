@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "core/error.h"
+#include "core/random.h"
 
 namespace tracemet::sim {
 namespace {
@@ -18,13 +19,6 @@ constexpr double kShadowOffsetMm = 1e-7;
 // Telecentric rays are lines; their origin is moved this far (plus the artefact's extent)
 // towards the camera so that the whole part lies ahead of it.
 constexpr double kTelecentricBackoffMm = 1000.0;
-
-std::uint64_t splitmix64(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
 
 }  // namespace
 

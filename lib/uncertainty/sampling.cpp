@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "core/error.h"
 
@@ -29,6 +30,20 @@ Eigen::MatrixXd covariance_factor(const Eigen::MatrixXd& v, Eigen::VectorXd* eig
 
 Eigen::Matrix3d covariance_factor(const Eigen::Matrix3d& v, Eigen::Vector3d* eigenvalues) {
   return factor_of(v, eigenvalues);
+}
+
+Eigen::Matrix3d point_covariance_factor(const Eigen::Matrix3d& v, const std::string& what,
+                                        double psd_tolerance) {
+  if (!v.allFinite()) throw InputError(what + " has a non-finite covariance term");
+  Eigen::Vector3d l;
+  const Eigen::Matrix3d f = factor_of(v, &l);
+  if (l(0) < -psd_tolerance * std::max(l(2), 0.0) || l(2) < 0.0) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", l(0));
+    throw InputError(what + ": covariance is not positive semi-definite (eigenvalue " + buf +
+                     " mm²)");
+  }
+  return f;
 }
 
 long long coverage_count(double p, long long m) {

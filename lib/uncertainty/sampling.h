@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <string>
 #include <utility>
 
 namespace tracemet::uncertainty {
@@ -19,6 +20,14 @@ namespace tracemet::uncertainty {
 // The same for a 3 × 3 covariance (a point's), without allocation.
 [[nodiscard]] Eigen::Matrix3d covariance_factor(const Eigen::Matrix3d& v,
                                                 Eigen::Vector3d* eigenvalues = nullptr);
+
+// covariance_factor of a point's covariance that must be positive semi-definite, for sampling
+// its noise: InputError "<what>: has a non-finite covariance term" or "<what>: covariance is not
+// positive semi-definite (eigenvalue ... mm²)" when its smallest eigenvalue is below
+// −psd_tolerance·λ_max (float rounding of a PLY's covariance stays above the default).
+[[nodiscard]] Eigen::Matrix3d point_covariance_factor(const Eigen::Matrix3d& v,
+                                                      const std::string& what,
+                                                      double psd_tolerance = 1e-6);
 
 // q of JCGM 101 §7.7.1 for M trials and coverage probability p: pM if it is an integer (to
 // 1e-9 relative), else ⌊pM + ½⌋.
