@@ -21,7 +21,10 @@ target_link_libraries(tracemet_evaluate_cgal PUBLIC tracemet_geometry tracemet_c
 find_package(TBB REQUIRED CONFIG)
 target_sources(tracemet_evaluate PRIVATE flatness.cpp
   # The VDI/VDE 2634-2 flatness measurement error F on a certified flat (tracemet verify).
-  flatness_error.cpp)
+  flatness_error.cpp
+  # The VDI/VDE 2634-2 probing form error P_F on a certified sphere (its trials run likewise),
+  # and what the two Monte Carlo evaluations of a range share.
+  probing_form.cpp range_monte_carlo.cpp)
 target_link_libraries(tracemet_evaluate PUBLIC tracemet_evaluate_cgal PRIVATE TBB::tbb)
 # The mesh distance's AABB tree (CGAL) goes to the same CGAL-only target.
 target_sources(tracemet_evaluate_cgal PRIVATE mesh_distance_cgal.cpp)

@@ -67,11 +67,12 @@ CertifiedValue read_length(JsonObjectReader& parent, const std::string& key) {
   return v;
 }
 
-// Flatness {calibrated_um, U_um, k}; its nominal is 0 (a perfect flat).
-CertifiedValue read_flatness(JsonObjectReader& parent) {
-  JsonObjectReader r = parent.object("flatness");
+// A form range (a flat's flatness, a sphere's form deviation) {calibrated_um, U_um, k}; its
+// nominal is 0 (the perfect form).
+CertifiedValue read_form_range(JsonObjectReader& parent, const std::string& key) {
+  JsonObjectReader r = parent.object(key);
   CertifiedValue v;
-  v.name = "flatness";
+  v.name = key;
   v.calibrated_mm = r.number("calibrated_um") * 1e-3;
   require_field(v.calibrated_mm >= 0, r.where("calibrated_um"), "must be >= 0");
   read_uncertainty(r, &v);
@@ -141,11 +142,12 @@ ArtefactCertificate artefact_certificate_from_json(const Json& json, const std::
       c.steps.push_back(v);
     }
   } else if (c.type == ArtefactType::kOpticalFlat) {
-    c.certified = read_flatness(r);
+    c.certified = read_form_range(r, "flatness");
     c.aperture_mm = r.number("aperture_mm");
     require_field(c.aperture_mm > 0, r.where("aperture_mm"), "must be > 0");
   } else if (c.type == ArtefactType::kSphere) {
     c.certified = read_length(r, "diameter");
+    if (r.has("form")) c.form = read_form_range(r, "form");
   } else {
     c.certified = read_length(r, "centre_distance");
     c.ball_diameter_mm = r.number("ball_diameter_mm");
@@ -196,6 +198,11 @@ Json to_json(const ArtefactCertificate& c) {
     }
     value.update(uncertainty_json(v));
     j[v.name] = value;
+  }
+  if (c.form) {
+    Json form = {{"calibrated_um", c.form->calibrated_mm * 1e3}};
+    form.update(uncertainty_json(*c.form));
+    j["form"] = form;
   }
   return j;
 }

@@ -5,7 +5,9 @@
 //                            (seed 000 §5.2: Mitutoyo Cera Step Master 300C; seed 003 §3.2: a
 //                            16-step block calibrated on a CMM)
 //   optical_flat             certified flatness (peak-to-valley) over a stated aperture
-//   sphere                   certified diameter
+//   sphere                   certified diameter, optionally its form deviation (the range of
+//                            the radial deviations from its LS sphere; a probing_form check
+//                            needs it)
 //   ball_bar                 certified centre distance
 // Every certified value is stated as the certificate states it: the value, its expanded
 // uncertainty U and coverage factor k (u = U/k, taken as normal with infinite ν). Units are in
@@ -60,6 +62,8 @@ struct ArtefactCertificate {
   std::optional<CertifiedValue> certified;
   double aperture_mm = 0.0;       // optical_flat: diameter of the certified area, > 0
   double ball_diameter_mm = 0.0;  // ball_bar: nominal ball diameter, > 0
+  // sphere, optional: the certified form deviation (range of the radial deviations, >= 0).
+  std::optional<CertifiedValue> form;
 
   [[nodiscard]] bool is_step_artefact() const {
     return type == ArtefactType::kStepMaster || type == ArtefactType::kStepBlock;

@@ -1,10 +1,5 @@
 #include "evaluate/flatness.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/info.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
-
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -171,7 +166,7 @@ std::vector<std::size_t> remove_largest_fraction(const Points& points,
                                                  const PlaneFit& fit, double fraction,
                                                  std::vector<std::size_t>* removed) {
   const std::size_t n = used.size();
-  const auto drop = static_cast<std::size_t>(std::floor(fraction * static_cast<double>(n) + 1e-9));
+  const std::size_t drop = largest_fraction_count(fraction, n);
   if (drop == 0) return used;
   if (n - drop < kMinFlatnessPoints)
     throw NumericalError("flatness: removing the largest " + fmt(100.0 * fraction) + " % (" +
@@ -181,43 +176,12 @@ std::vector<std::size_t> remove_largest_fraction(const Points& points,
   std::vector<std::pair<double, std::size_t>> r(n);
   for (std::size_t k = 0; k < n; ++k)
     r[k] = {std::abs(fit.plane.signed_distance(points[used[k]])), used[k]};
-  // Largest |residual| first; ties by index, so the removed set never depends on the order.
-  std::nth_element(r.begin(), r.begin() + static_cast<std::ptrdiff_t>(drop), r.end(),
-                   [](const auto& a, const auto& b) {
-                     return a.first > b.first || (a.first == b.first && a.second < b.second);
-                   });
-  std::vector<std::size_t> keep;
-  keep.reserve(n - drop);
-  for (std::size_t k = drop; k < n; ++k) keep.push_back(r[k].second);
-  std::sort(keep.begin(), keep.end());
-  if (removed)
-    for (std::size_t k = 0; k < drop; ++k) removed->push_back(r[k].second);
-  return keep;
+  return keep_all_but_largest(std::move(r), drop, removed);
 }
 
 struct TrialValues {
   double mz = 0.0, pv = 0.0, rms = 0.0;
 };
-
-FlatnessUncertainty summarise(double value, std::vector<double> v, double p) {
-  FlatnessUncertainty u;
-  u.value_mm = value;
-  const std::size_t m = v.size();
-  long double s = 0;
-  for (double x : v) s += x;
-  const long double mean = s / m;
-  long double ss = 0;
-  for (double x : v) ss += (x - mean) * (x - mean);
-  u.mc_mean_mm = static_cast<double>(mean);
-  u.u_mm = m > 1 ? static_cast<double>(std::sqrt(ss / (m - 1))) : 0.0;
-  u.expanded_mm = 2.0 * u.u_mm;
-  std::sort(v.begin(), v.end());
-  const auto [lo, hi] = uncertainty::symmetric_indices(p, static_cast<long long>(m));
-  u.interval_low_mm = v[static_cast<std::size_t>(lo)];
-  u.interval_high_mm = v[static_cast<std::size_t>(hi)];
-  u.noise_bias_mm = u.mc_mean_mm - value;
-  return u;
-}
 
 }  // namespace
 
@@ -398,12 +362,11 @@ FlatnessResult evaluate_flatness(const std::vector<Eigen::Vector3d>& points,
     const int m = options.monte_carlo_trials;
     const std::vector<std::size_t> all = iota(sampled.size());
     std::vector<TrialValues> trial(m);
-    // Each trial has its own random stream and slot, so the result does not depend on the
-    // threads; an exception in a trial cancels the loop and is rethrown here by TBB.
-    auto run_trials = [&](const tbb::blocked_range<int>& range) {
+    // Each trial has its own random stream and slot (range_monte_carlo.h).
+    run_trials(m, options.threads, [&](int begin, int end) {
       Points q(sampled.size());
-      for (int t = range.begin(); t != range.end(); ++t) {
-        Rng rng(splitmix64(options.seed ^ splitmix64(static_cast<std::uint64_t>(t) + 1)));
+      for (int t = begin; t != end; ++t) {
+        Rng rng(trial_seed(options.seed, t));
         for (std::size_t k = 0; k < sampled.size(); ++k) {
           const double z0 = rng.normal(), z1 = rng.normal(), z2 = rng.normal();
           q[k] = sampled[k] + factor[k] * Eigen::Vector3d(z0, z1, z2);
@@ -428,20 +391,14 @@ FlatnessResult evaluate_flatness(const std::vector<Eigen::Vector3d>& points,
         if (options.monte_carlo_minimum_zone)
           trial[t].mz = minimum_zone_of(*zone_points, ft.plane.normal).width_mm;
       }
-    };
-    // More threads than TBB may run (its default concurrency, the cores of the process) only
-    // makes TBB warn: clamped.
-    tbb::task_arena arena(options.threads > 0
-                              ? std::min(options.threads, tbb::info::default_concurrency())
-                              : tbb::task_arena::automatic);
-    arena.execute([&] { tbb::parallel_for(tbb::blocked_range<int>(0, m), run_trials); });
+    });
     std::vector<double> mz(m), pv(m), rms(m);
     for (int t = 0; t < m; ++t) mz[t] = trial[t].mz, pv[t] = trial[t].pv, rms[t] = trial[t].rms;
     const double p = options.coverage_probability;
     mc.minimum_zone_sampled = options.monte_carlo_minimum_zone;
-    if (mc.minimum_zone_sampled) mc.minimum_zone = summarise(r.minimum_zone.width_mm, std::move(mz), p);
-    mc.ls_peak_to_valley = summarise(r.ls_peak_to_valley_mm, std::move(pv), p);
-    mc.ls_rms = summarise(r.ls_rms_mm, std::move(rms), p);
+    if (mc.minimum_zone_sampled) mc.minimum_zone = summarise_trials(r.minimum_zone.width_mm, std::move(mz), p);
+    mc.ls_peak_to_valley = summarise_trials(r.ls_peak_to_valley_mm, std::move(pv), p);
+    mc.ls_rms = summarise_trials(r.ls_rms_mm, std::move(rms), p);
     mc.trials = m;
     mc.evaluated = true;
     mc.status = "ok";

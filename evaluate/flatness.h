@@ -97,6 +97,7 @@
 #include <vector>
 
 #include "core/json_reader.h"
+#include "evaluate/range_monte_carlo.h"
 #include "geometry/plane.h"
 #include "geometry/point_cloud.h"
 
@@ -161,18 +162,10 @@ struct MinimumZone {
   std::size_t hull_vertices = 0;
 };
 
-// Monte Carlo distribution of one flatness value.
-struct FlatnessUncertainty {
-  double value_mm = 0.0;    // F of the measured points
-  double mc_mean_mm = 0.0;  // mean of F over the trials
-  double u_mm = 0.0;        // standard deviation of the trials (divisor M − 1)
-  double expanded_mm = 0.0; // 2·u (k = 2, for decision rules; the interval is the MC statement)
-  double interval_low_mm = 0.0, interval_high_mm = 0.0;  // coverage interval (probability p)
-  // E[F_MC] − F, the noise bias (for the minimum zone and LS PV the "noise bias of
-  // peak-to-valley" of the header comment; for the LS RMS the same estimate for the RMS). Not
-  // subtracted.
-  double noise_bias_mm = 0.0;
-};
+// Monte Carlo distribution of one flatness value (value_mm: of the measured points; for the
+// minimum zone and LS PV noise_bias_mm is the "noise bias of peak-to-valley" of the header
+// comment; for the LS RMS the same estimate for the RMS).
+using FlatnessUncertainty = TrialSummary;
 
 struct FlatnessMonteCarlo {
   bool evaluated = false;

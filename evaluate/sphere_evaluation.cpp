@@ -5,6 +5,7 @@
 
 #include "core/error.h"
 #include "evaluate/cloud_point_terms.h"
+#include "evaluate/range_monte_carlo.h"
 #include "triangulate/point_model.h"
 #include "uncertainty/input_set.h"
 #include "uncertainty/model.h"
@@ -23,6 +24,13 @@ void SphereEvaluationOptions::validate() const {
   require(!mpe_mm || (std::isfinite(*mpe_mm) && *mpe_mm > 0.0), w + "mpe_mm", "must be > 0");
   require(std::isfinite(max_stripe_mismatch_px) && max_stripe_mismatch_px > 0.0,
           w + "max_stripe_mismatch_px", "must be > 0");
+  require(!form_mpe_mm || (std::isfinite(*form_mpe_mm) && *form_mpe_mm > 0.0), w + "form_mpe_mm",
+          "must be > 0");
+  try {
+    probing_form.validate();
+  } catch (const InputError& e) {
+    throw InputError(w + "probing_form: " + e.what());
+  }
 }
 
 namespace {
@@ -111,14 +119,101 @@ SphereEvaluation evaluate_spheres(const PointCloud& cloud, const ArtefactCertifi
                      " points within " + std::to_string(detection.inlier_distance_mm) +
                      " mm) in a cloud of " + std::to_string(pts.size()) + " points");
   if (ball_bar && fits[1].sphere.centre.x() < fits[0].sphere.centre.x()) std::swap(fits[0], fits[1]);
+
+  // 2. Per-point terms; a single sphere is trimmed (0.3 %) and gives P_F.
+  CloudPointTerms terms(cloud, sensor);
+  summary.random_source = terms.random_source();
+  const int n_theta = terms.calibration_parameters();
+  // A sphere's point terms, fetched once for P_F and the fit (CloudPointTerms counts every failed
+  // fetch): per cloud vertex -1 not fetched, 0 none, 1 in the cache.
+  std::vector<Eigen::Matrix3d> covariance_cache;
+  std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>> jacobian_cache;
+  std::vector<signed char> cached_covariance, cached_jacobian;
+  auto random_covariance = [&](std::size_t i, Eigen::Matrix3d* c) {
+    if (cached_covariance.empty() || cached_covariance[i] < 0) return terms.random_covariance(i, c);
+    if (cached_covariance[i] == 1) *c = covariance_cache[i];
+    return cached_covariance[i] == 1;
+  };
+  auto calibration_jacobian = [&](std::size_t i, Eigen::Matrix<double, 3, Eigen::Dynamic>* j) {
+    if (cached_jacobian.empty() || cached_jacobian[i] < 0) return terms.calibration_jacobian(i, j);
+    if (cached_jacobian[i] == 1) *j = jacobian_cache[i];
+    return cached_jacobian[i] == 1;
+  };
+  if (!ball_bar) {
+    SphereFit& f = fits[0];
+    std::vector<bool> taken(pts.size(), false);
+    for (std::size_t i : f.indices) taken[i] = true;
+    const double shell = kNearShellFactor * detection.inlier_distance_mm;
+    for (std::size_t i = 0; i < pts.size(); ++i)
+      if (!taken[i] && std::abs((pts[i] - f.sphere.centre).norm() - f.sphere.radius) <= shell)
+        ++summary.near_shell_points;
+    const std::size_t allowance =
+        largest_fraction_count(options.probing_form.outlier_fraction, f.indices.size());
+    if (summary.near_shell_points > allowance)
+      summary.warnings.push_back(
+          std::to_string(summary.near_shell_points) + " points lie beyond the inlier distance (" +
+          std::to_string(detection.inlier_distance_mm) + " mm) but within " +
+          std::to_string(shell) + " mm of the sphere, more than the " +
+          std::to_string(allowance) + " that removing " +
+          std::to_string(100.0 * options.probing_form.outlier_fraction) +
+          " % may take: if they are on the sphere, P_F is understated (raise the inlier distance, "
+          "or take the stem or base out of the cloud)");
+    std::vector<Eigen::Vector3d> sphere_points;
+    std::vector<Eigen::Matrix3d> covariances;
+    ProbingFormCalibration calibration;
+    sphere_points.reserve(f.indices.size());
+    covariance_cache.resize(pts.size());
+    cached_covariance.assign(pts.size(), -1);
+    const bool with_calibration = terms.calibration_term() && certificate.form;
+    if (with_calibration) {
+      jacobian_cache.resize(pts.size());
+      cached_jacobian.assign(pts.size(), -1);
+      calibration.covariance = sensor->covariance;
+    }
+    for (std::size_t i : f.indices) {
+      sphere_points.push_back(pts[i]);
+      cached_covariance[i] = terms.random_covariance(i, &covariance_cache[i]) ? 1 : 0;
+      if (cached_covariance[i] == 1) covariances.push_back(covariance_cache[i]);
+      if (with_calibration) {
+        cached_jacobian[i] = terms.calibration_jacobian(i, &jacobian_cache[i]) ? 1 : 0;
+        if (cached_jacobian[i] == 1) calibration.point_jacobians.push_back(jacobian_cache[i]);
+      }
+    }
+    if (covariances.size() != sphere_points.size()) covariances.clear();
+    // A point that cannot be differentiated fails the evaluation in terms.finish().
+    const bool calibration_complete =
+        with_calibration && calibration.point_jacobians.size() == sphere_points.size();
+    ProbingFormOptions form_options = options.probing_form;
+    form_options.coverage_probability = options.coverage_probability;
+    // Without a certified form there is no P_F: only the trimmed fit is wanted.
+    if (!certificate.form) form_options.monte_carlo_trials = 0;
+    ProbingFormResult form = evaluate_probing_form(
+        sphere_points, covariances, f.sphere,
+        certificate.form ? *certificate.form : CertifiedValue{}, form_options, f.indices,
+        calibration_complete ? &calibration : nullptr);
+    // The trimmed fit, with indices into the cloud.
+    for (std::size_t& k : form.fit.indices) k = f.indices[k];
+    for (std::size_t& k : form.removed) k = f.indices[k];
+    f = form.fit;
+    if (certificate.form) {
+      if (!form.valid)
+        summary.warnings.push_back("the probing form error P_F is not valid (" + form.status +
+                                   "): no verdict");
+      ev.probing_form = std::move(form);
+    } else {
+      summary.warnings.push_back("the certificate '" + certificate.id +
+                                 "' states no form deviation: the probing form error P_F is not "
+                                 "evaluated");
+    }
+  }
+  if (ball_bar && options.form_mpe_mm)
+    summary.warnings.push_back("a probing form MPE was given, but P_F is evaluated on a single "
+                               "sphere, not on a ball bar: ignored");
   std::size_t used = 0;
   for (const SphereFit& f : fits) used += f.indices.size();
   summary.unused_points = pts.size() - used;
 
-  // 2. Per sphere: random covariance (Type A, propagated) and calibration sensitivity.
-  CloudPointTerms terms(cloud, sensor);
-  summary.random_source = terms.random_source();
-  const int n_theta = terms.calibration_parameters();
+  // 3. Per sphere: random covariance (Type A, propagated) and calibration sensitivity.
   SphereModel model;
   model.ball_bar = ball_bar;
   model.calibration_parameters = n_theta;
@@ -135,8 +230,8 @@ SphereEvaluation evaluate_spheres(const PointCloud& cloud, const ArtefactCertifi
     for (std::size_t k = 0; k < f.indices.size(); ++k) {
       const Eigen::Matrix<double, 4, 3> g = f.parameter_gradient(pts, k);
       Eigen::Matrix3d cov;
-      if (terms.random_covariance(f.indices[k], &cov)) prop += g * cov * g.transpose();
-      if (terms.calibration_jacobian(f.indices[k], &d_p_d_theta)) sens += g * d_p_d_theta;
+      if (random_covariance(f.indices[k], &cov)) prop += g * cov * g.transpose();
+      if (calibration_jacobian(f.indices[k], &d_p_d_theta)) sens += g * d_p_d_theta;
     }
     v_prop[s] = prop;
     v_a[s] = f.type_a_covariance();
@@ -167,15 +262,16 @@ SphereEvaluation evaluate_spheres(const PointCloud& cloud, const ArtefactCertifi
                                "' has no covariance: the calibration term is not included");
   if (!ball_bar)
     summary.warnings.push_back(
-        "the diameter's uncertainty has no term for the stripe extraction's bias on a curved "
-        "surface (it cancels in a ball bar's centre distance, not in a diameter): the probing "
-        "size error's U is a lower bound");
+        "the probing size error P_S contains the sensor's systematic size error on a curved "
+        "surface (the stripe extraction's bias, which cancels in a ball bar's centre distance): "
+        "U is the uncertainty of measuring P_S, so a diameter measured with this sensor needs P_S "
+        "as a correction or a bias term");
   summary.thermal_term = model.thermal;
   if (!summary.thermal_term)
     summary.warnings.push_back("no artefact temperature given: the thermal expansion term is "
                                "not included");
 
-  // 3. The GUM model.
+  // 4. The GUM model.
   const std::vector<std::string> names =
       ball_bar ? std::vector<std::string>{"A", "B"} : std::vector<std::string>{"sphere"};
   std::vector<std::string> input_names, output_names;
@@ -223,7 +319,7 @@ SphereEvaluation evaluate_spheres(const PointCloud& cloud, const ArtefactCertifi
   ev.gum = un::propagate(gum_model, inputs, gum_options);
   for (const auto& w : ev.gum.summary.warnings) summary.warnings.push_back("GUM: " + w);
 
-  // 4. Results.
+  // 5. Results.
   const double delta_t = model.thermal ? *options.temperature_c - certificate.reference_temperature_c : 0.0;
   const double factor = 1.0 - certificate.cte_per_k * delta_t;
   for (int s = 0; s < count; ++s) {
@@ -304,6 +400,20 @@ SphereEvaluation evaluate_spheres(const PointCloud& cloud, const ArtefactCertifi
     }
     summary.verdict = q.decision->verdict;
   }
+  if (ev.probing_form) {
+    ProbingFormResult& pf = *ev.probing_form;
+    if (!summary.valid) {
+      pf.valid = false;
+      pf.status = "the sphere fit did not converge";
+    }
+    finish_probing_form(pf, options.form_mpe_mm, options.decision_rule);
+    if (pf.decision) {
+      // The worse of the two: fail, then inconclusive, then pass.
+      auto rank = [](Verdict v) { return v == Verdict::kFail ? 2 : v == Verdict::kInconclusive ? 1 : 0; };
+      if (!summary.verdict || rank(pf.decision->verdict) > rank(*summary.verdict))
+        summary.verdict = pf.decision->verdict;
+    }
+  }
   summary.status = "ok";
   return ev;
 }
@@ -330,7 +440,13 @@ Json to_json(const SphereEvaluation& ev) {
                   {"coverage_probability", o.coverage_probability},
                   {"mpe_mm", o.mpe_mm ? Json(*o.mpe_mm) : Json(nullptr)},
                   {"decision_rule", to_string(o.decision_rule)},
-                  {"max_stripe_mismatch_px", o.max_stripe_mismatch_px}};
+                  {"max_stripe_mismatch_px", o.max_stripe_mismatch_px},
+                  {"form_mpe_mm", o.form_mpe_mm ? Json(*o.form_mpe_mm) : Json(nullptr)},
+                  {"probing_form",
+                   {{"outlier_fraction", o.probing_form.outlier_fraction},
+                    {"monte_carlo_trials", o.probing_form.monte_carlo_trials},
+                    {"seed", o.probing_form.seed},
+                    {"threads", o.probing_form.threads}}}};
   Json spheres = Json::array();
   for (const EvaluatedSphere& s : ev.spheres)
     spheres.push_back({{"name", s.name},
@@ -388,6 +504,7 @@ Json to_json(const SphereEvaluation& ev) {
       {"stripe_mismatch_px", s.stripe_mismatch_px >= 0 ? Json(s.stripe_mismatch_px) : Json(nullptr)},
       {"cloud_points", s.cloud_points},
       {"unused_points", s.unused_points},
+      {"near_shell_points", s.near_shell_points},
       {"warnings", s.warnings}};
   return {{"certificate",
            {{"id", ev.certificate_id},
@@ -398,6 +515,7 @@ Json to_json(const SphereEvaluation& ev) {
           {"summary", summary},
           {"spheres", spheres},
           {"result", result},
+          {"probing_form", ev.probing_form ? to_json(*ev.probing_form) : Json(nullptr)},
           {"gum", un::to_json(ev.gum)}};
 }
 

@@ -1,5 +1,6 @@
 // Evaluation of a ball bar (sphere-spacing error, VDI/VDE 2634-2 SD) or a single sphere
-// (probing error size, PS) against its certificate, with a GUM uncertainty, E_n and a verdict.
+// (probing errors size P_S and form P_F) against its certificate, with a GUM uncertainty, E_n and
+// a verdict.
 //
 // Method:
 //  1. Spheres: detect_spheres (geometry/sphere_fit.h) finds the ball bar's two balls (or the
@@ -25,13 +26,24 @@
 //     E_n = |error| / √(U(value)² + U_cert²).
 //  3. Verdict (with mpe_mm): error ± U(error) against [−MPE, +MPE] by the decision rule. A
 //     result whose fits did not converge is not valid: its verdict is inconclusive.
-//  The fit residuals' RMS and range are reported as fit diagnostics; the range is not the
-//  probing form error PF (that needs its own uncertainty model and is not evaluated here).
-//  Limitation: U(D) has no term for the stripe extraction's bias on a curved surface, which
-//  shifts every point of a ball along its normal alike: it cancels in a centre distance but not
-//  in a diameter (on the simulated 2 mm balls +0.2..0.3 µm against U(D) ≈ 0.08 µm;
-//  tests/evaluate/sphere_evaluation_test.cpp). A sphere's probing size result says so in a
-//  warning, and `tracemet verify` does not evaluate probing_size checks yet.
+//  A single sphere is evaluated the VDI/VDE 2634-2 way (evaluate/probing_form.h): the ⌊0.3 %⌋
+//  of its points with the largest |e_i| are removed and the sphere refitted; that trimmed fit
+//  gives D and P_S (steps 2–3), and the range of its residuals the probing form error P_F with
+//  its own Monte Carlo uncertainty and the certified form of the sphere (`probing_form`; only when
+//  the certificate has a `form`, else null with a warning). A ball bar's fits are not trimmed.
+//  The trimmed residuals make the Type A estimate s² ~1.5 % low (a normal sample without its
+//  0.3 % largest |e|); the propagated estimate, the larger on the simulated sphere, is not
+//  affected.
+//  The fit residuals' RMS and range are reported per sphere as fit diagnostics.
+//  What P_S contains: it is the sensor's error of indication of a diameter, so every systematic
+//  effect of the sensor is part of its value, not of its U, as for the other VDI/VDE 2634-2
+//  errors. On a curved surface the stripe extraction is biased (outwards, on the simulated
+//  balls): every point of a ball moves along its normal alike, which cancels in a centre distance
+//  but not in a diameter (the simulated 3 mm sphere gives P_S = +0.05..+0.14 µm over 10 seeds,
+//  the 2 mm balls +0.2..0.3 µm; tests/evaluate/sphere_evaluation_test.cpp).
+//  U(P_S) is the uncertainty of measuring that error (fit, calibration, thermal, certificate),
+//  so a diameter taken from this sensor as a measurement result needs P_S as a correction or a
+//  bias term; the result's warnings say so.
 //
 // Failure modes: InputError for invalid options, a certificate that is neither a ball bar nor
 // a sphere, a cloud with a non-finite coordinate (named vertex), fewer spheres found than the
@@ -47,6 +59,7 @@
 #include "core/json_reader.h"
 #include "evaluate/artefact_certificate.h"
 #include "evaluate/decision.h"
+#include "evaluate/probing_form.h"
 #include "geometry/point_cloud.h"
 #include "geometry/sphere_fit.h"
 #include "triangulate/sensor.h"
@@ -65,6 +78,10 @@ struct SphereEvaluationOptions {
   std::optional<double> mpe_mm;
   DecisionRule decision_rule = DecisionRule::kGuardBanded;
   double max_stripe_mismatch_px = 0.05;  // as in step_evaluation.h, px, > 0
+  // A single sphere's trimming and P_F's Monte Carlo (its coverage_probability is replaced by
+  // the one above), and the MPE of P_F, mm, > 0 (a verdict against [0, MPE], by decision_rule).
+  ProbingFormOptions probing_form;
+  std::optional<double> form_mpe_mm;
   void validate() const;  // InputError "sphere evaluation options: <field> ..."
 };
 
@@ -107,10 +124,17 @@ struct SphereEvaluationSummary {
   bool calibration_term = false;
   bool thermal_term = false;
   double stripe_mismatch_px = -1.0;
-  std::size_t cloud_points = 0, unused_points = 0;  // in no fitted sphere
+  std::size_t cloud_points = 0, unused_points = 0;  // in no fitted sphere (trimmed ones included)
+  // A single sphere: points outside the inlier distance but within kNearShellFactor times it of
+  // the sphere (a form error beyond the inlier distance would hide there; warned about).
+  std::size_t near_shell_points = 0;
+  // With an MPE: the result's verdict; for a sphere with both MPEs, the worse of P_S and P_F
+  // (fail before inconclusive before pass).
   std::optional<Verdict> verdict;
   std::vector<std::string> warnings;
 };
+
+inline constexpr double kNearShellFactor = 5.0;
 
 struct SphereEvaluation {
   std::string certificate_id, certificate_number;
@@ -118,6 +142,7 @@ struct SphereEvaluation {
   std::string calibration_id;
   std::vector<EvaluatedSphere> spheres;
   EvaluatedSphereQuantity result;
+  std::optional<ProbingFormResult> probing_form;  // a sphere whose certificate has a form
   uncertainty::GumResult gum;
   SphereEvaluationSummary summary;
   SphereEvaluationOptions options;

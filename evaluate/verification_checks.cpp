@@ -51,8 +51,8 @@ CheckOutcome outcome(const PlanCheck& check, const std::string& plan_id,
   if (!result_valid) {
     // An invalid result is never a pass, nor proven to fail.
     o.decision.verdict = Verdict::kInconclusive;
-    o.reason = "the evaluation is not valid (its fit did not converge or a check failed): "
-               "no verdict from it";
+    o.reason = "the evaluation is not valid (a fit did not converge, or its uncertainty could "
+               "not be evaluated; the evaluation's warnings say which): no verdict from it";
   }
   HistoryRecord& r = o.record;
   r.plan_id = plan_id;
@@ -183,7 +183,7 @@ std::vector<CheckOutcome> sphere_check_outcomes(const Json& sphere_result, const
                                                 const std::string& plan_id,
                                                 const std::string& where) {
   const bool spacing = check.kind == CheckKind::kSphereSpacing;
-  if (!spacing && check.kind != CheckKind::kProbingSize)
+  if (!spacing && check.kind != CheckKind::kProbingSize && check.kind != CheckKind::kProbingForm)
     throw InputError(where + ": check '" + check.id + "' of kind '" + to_string(check.kind) +
                      "' is not derived from a sphere evaluation");
   JsonObjectReader result = reader(sphere_result, where);
@@ -194,8 +194,33 @@ std::vector<CheckOutcome> sphere_check_outcomes(const Json& sphere_result, const
     throw InputError(q.where("quantity") + ": is '" + q.string("quantity") + "', a " +
                      to_string(check.kind) + " check needs a " + expected + " (the artefact is a " +
                      (spacing ? "ball bar" : "sphere") + ")");
+  if (check.kind == CheckKind::kProbingForm) {
+    if (result.raw("probing_form").is_null())
+      throw InputError(result.where("probing_form") +
+                       ": is null: the sphere's certificate states no form deviation, which a "
+                       "probing_form check needs (add its \"form\" to the certificate)");
+    JsonObjectReader f = reader(result.raw("probing_form"), result.where("probing_form"));
+    JsonObjectReader u = reader(f.raw("u_components_mm"), f.where("u_components_mm"));
+    JsonObjectReader mc = reader(f.raw("monte_carlo"), f.where("monte_carlo"));
+    CheckOutcome o = outcome(check, plan_id, check.id, "probing form error P_F",
+                             f.number("value_mm"), f.number("U_value_mm"), f.number("k_value"),
+                             check.tolerance, valid && f.boolean("valid"));
+    o.record.extras_json =
+        Json({{"rule", to_string(check.decision_rule)},
+              {"certified_form_mm", f.number("certified_mm")},
+              {"u_random_mm", u.number("random")},
+              {"u_artefact_mm", u.number("artefact")},
+              {"noise_bias_mm", mc.number("noise_bias_mm")},
+              {"rms_mm", f.number("rms_mm")},
+              {"points_used", f.number("points_used")},
+              {"points_removed", f.number("points_removed")},
+              {"acceptance_zone_mm", {o.decision.acceptance_lower, o.decision.acceptance_upper}},
+              {"reason", o.reason}})
+            .dump();
+    return {std::move(o)};
+  }
   CheckOutcome o = outcome(check, plan_id, check.id,
-                           spacing ? "sphere-spacing error" : "probing size error",
+                           spacing ? "sphere-spacing error" : "probing size error P_S",
                            q.number("error_mm"), q.number("U_error_mm"), q.number("k_error"),
                            check.tolerance, valid);
   o.record.extras_json = Json({{"rule", to_string(check.decision_rule)},

@@ -26,7 +26,14 @@
 //   sphere_spacing  one outcome ("<id>") from a sphere evaluation of a ball bar
 //               (evaluate/sphere_evaluation.h): value = SD = L − L_cert (mm), U = U(SD), zone
 //               [−MPE, +MPE] (VDI/VDE 2634-2 sphere-spacing error).
-//   probing_size    likewise from a sphere: value = PS = D − D_cert.
+//   probing_size    likewise from a sphere: value = P_S = D − D_cert (the diameter of the
+//               trimmed VDI/VDE 2634-2 fit), U = U(P_S).
+//   probing_form    one outcome ("<id>") from the same sphere evaluation's probing_form member
+//               (evaluate/probing_form.h): value = P_F, the range of the radial deviations from
+//               the LS sphere after the 0.3 % removal (mm), U = U(P_F) (Monte Carlo of P_F and the
+//               sphere's certified form, k = 2), zone [0, MPE], only the upper limit
+//               guard-banded. Valid only when its Monte Carlo ran; InputError when the result
+//               has no probing_form (the certificate states no form).
 //
 //   flatness_error  one outcome ("<id>") from a flatness error evaluation of an optical flat
 //               (evaluate/flatness_error.h): value = F, the range of the signed distances from
@@ -75,8 +82,8 @@ struct CheckOutcome {
                                                             const std::string& plan_id,
                                                             const std::string& where);
 
-// The outcome of `check` (sphere_spacing or probing_size) from a sphere evaluation result (the
-// "result" member of a tracemet.sphere_evaluation/1 file).
+// The outcome of `check` (sphere_spacing, probing_size or probing_form) from a sphere evaluation
+// result (the "result" member of a tracemet.sphere_evaluation/1 file).
 [[nodiscard]] std::vector<CheckOutcome> sphere_check_outcomes(const Json& sphere_result,
                                                               const PlanCheck& check,
                                                               const std::string& plan_id,

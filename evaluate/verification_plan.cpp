@@ -230,6 +230,10 @@ PlanCheck read_check(const Json& json, const std::string& where, const Verificat
     throw InputError(r.where("artefact") + ": a " + to_string(c.kind) + " check needs " +
                      needed_artefact(c.kind) + " certificate, '" + c.artefact_id + "' is a " +
                      to_string(cert.type));
+  if (c.kind == CheckKind::kProbingForm && !cert.form)
+    throw InputError(r.where("artefact") + ": a probing_form check needs the sphere's certified "
+                     "form deviation, and the certificate " + artefact->certificate_path +
+                     " of '" + c.artefact_id + "' has no \"form\" (artefacts/README.md)");
 
   if (c.kind == CheckKind::kStepError) {
     const Json& steps = r.raw("steps");

@@ -8,8 +8,10 @@
 // (evaluate/flatness.h: least-squares and minimum-zone flatness, Monte Carlo uncertainty from
 // the cloud's per-point covariances);
 //   evaluate spheres CLOUD.ply --artefact CERT.json [--calib CALIB.json] [--temperature C
-//       --u-temperature K] [--mpe-um X] [--decision-rule R] --out RESULT.json
-// (evaluate/sphere_evaluation.h: ball bar sphere-spacing error, sphere probing size error);
+//       --u-temperature K] [--mpe-um X] [--form-mpe-um X] [--decision-rule R] [--mc-trials N]
+//       [--seed S] [--threads N] --out RESULT.json
+// (evaluate/sphere_evaluation.h: ball bar sphere-spacing error; sphere probing size error P_S
+// against --mpe-um and probing form error P_F, evaluate/probing_form.h, against --form-mpe-um);
 //   evaluate flatness-error CLOUD.ply --artefact CERT.json [--calib CALIB.json] [--mpe-um X]
 //       [--decision-rule R] [--mc-trials N] [--seed S] [--threads N] --out RESULT.json
 // (evaluate/flatness_error.h: VDI/VDE 2634-2 flatness measurement error F on a certified flat).
@@ -166,15 +168,20 @@ int parse_mc_trials(const std::string& cmd, const std::string& text, bool zero_a
   return static_cast<int>(trials);
 }
 
+// The Monte Carlo options of an evaluation: --mc-trials (>= 20), --seed, --threads.
+template <typename Options>
+void set_monte_carlo(const std::string& cmd, const ParsedArgs& args, Options& o) {
+  if (auto n = args.get("--mc-trials")) o.monte_carlo_trials = parse_mc_trials(cmd, *n, false);
+  if (auto sd = args.get("--seed")) o.seed = parse_unsigned(cmd, "--seed", *sd);
+  if (auto t = args.get("--threads")) o.threads = static_cast<int>(parse_unsigned(cmd, "--threads", *t));
+}
+
 int run_evaluate_flatness_error(const std::vector<std::string>& args) {
   const std::string cmd = "evaluate flatness-error";
   const CertificateEvaluation e(cmd, args, {"--mc-trials", "--seed", "--threads"}, false);
   FlatnessErrorOptions options;
   e.set_decision(options);
-  if (auto n = e.args.get("--mc-trials")) options.monte_carlo_trials = parse_mc_trials(cmd, *n, false);
-  if (auto sd = e.args.get("--seed")) options.seed = parse_unsigned(cmd, "--seed", *sd);
-  if (auto t = e.args.get("--threads"))
-    options.threads = static_cast<int>(parse_unsigned(cmd, "--threads", *t));
+  set_monte_carlo(cmd, e.args, options);
   const std::optional<SheetOfLightSensor> sensor = e.sensor();
   const FlatnessErrorEvaluation ev =
       evaluate_flatness_error(e.cloud(), e.certificate(), sensor ? &*sensor : nullptr, options);
@@ -253,9 +260,13 @@ int run_evaluate_flatness(const std::vector<std::string>& args) {
 }
 
 int run_evaluate_spheres(const std::vector<std::string>& args) {
-  const CertificateEvaluation e("evaluate spheres", args, {});
+  const std::string cmd = "evaluate spheres";
+  const CertificateEvaluation e(cmd, args, {"--form-mpe-um", "--mc-trials", "--seed", "--threads"});
   SphereEvaluationOptions options;
   e.set(options);
+  if (auto m = e.args.get("--form-mpe-um"))
+    options.form_mpe_mm = parse_number(cmd, "--form-mpe-um", *m, 1e-6, 1e6) * 1e-3;
+  set_monte_carlo(cmd, e.args, options.probing_form);
   const std::optional<SheetOfLightSensor> sensor = e.sensor();
   const SphereEvaluation ev =
       evaluate_spheres(e.cloud(), e.certificate(), sensor ? &*sensor : nullptr, options);
@@ -273,6 +284,14 @@ int run_evaluate_spheres(const std::vector<std::string>& args) {
               q.quantity.c_str(), q.value_mm, q.certified_mm, q.error_name.c_str(),
               q.error_mm * 1e3, q.U_error_mm * 1e3, q.k_error, q.en,
               q.decision ? to_string(q.decision->verdict).c_str() : "-");
+  if (const auto& pf = ev.probing_form)
+    std::printf("probing_form_error %.3f um  U %.3f um (k %.0f; u random %.3f, artefact %.3f, "
+                "calibration %.3f um)  %zu of %zu points, %zu removed  noise bias %+.3f um  %s\n",
+                pf->value_mm * 1e3, pf->U_value_mm * 1e3, pf->k_value, pf->u_random_mm * 1e3,
+                pf->u_artefact_mm * 1e3, pf->u_calibration_mm * 1e3, pf->points_used,
+                pf->points_given, pf->points_removed,
+                pf->monte_carlo.noise_bias_mm * 1e3,
+                pf->decision ? to_string(pf->decision->verdict).c_str() : "-");
   return e.finish(ev.summary.warnings, ev.summary.verdict);
 }
 

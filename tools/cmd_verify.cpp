@@ -78,22 +78,7 @@ struct ScanJob {
   bool per_scan_report = true;  // false for the repeats of --validate-uncertainty
 };
 
-// The checks this program can evaluate today; the others are named in an error before any work.
-bool supported(CheckKind kind) {
-  return kind == CheckKind::kStepError || kind == CheckKind::kLinearity ||
-         kind == CheckKind::kSphereSpacing || kind == CheckKind::kFlatnessError;
-}
-
 std::vector<ScanJob> prepare_jobs(const VerificationPlan& plan) {
-  for (std::size_t i = 0; i < plan.checks.size(); ++i) {
-    const PlanCheck& c = plan.checks[i];
-    if (!supported(c.kind))
-      throw InputError(plan.path + ": checks[" + std::to_string(i) + "] ('" + c.id + "'): kind '" +
-                       to_string(c.kind) +
-                       "' cannot be evaluated by tracemet verify yet (it evaluates step_error and "
-                       "linearity on step artefacts, sphere_spacing on ball bars and "
-                       "flatness_error on optical flats); remove the check or run it by hand");
-  }
   std::vector<ScanJob> jobs;
   for (const PlanScan& s : plan.scans) {
     ScanJob job;
@@ -136,14 +121,18 @@ void check_history(const std::string& path) {
   const VerificationHistory history(path, options);
 }
 
-// The first step_error (sphere_spacing, flatness_error) check of a scan gives the per-scan
-// evaluation its MPE and rule (the per-scan verdicts); every check's own verdict is decided from
-// its own MPE.
+// The check of a scan that gives the per-scan evaluation its MPE and rule (the per-scan
+// verdicts): the first step_error, sphere_spacing, probing_size or flatness_error; a sphere's
+// first probing_form check gives P_F its own. Every check's own verdict is decided from its own
+// MPE.
 const PlanCheck* report_check(const ScanJob& job) {
   for (const PlanCheck* c : job.checks)
-    if (c->kind == CheckKind::kStepError || c->kind == CheckKind::kSphereSpacing ||
-        c->kind == CheckKind::kFlatnessError)
-      return c;
+    if (c->kind != CheckKind::kLinearity && c->kind != CheckKind::kProbingForm) return c;
+  return nullptr;
+}
+const PlanCheck* form_check(const ScanJob& job) {
+  for (const PlanCheck* c : job.checks)
+    if (c->kind == CheckKind::kProbingForm) return c;
   return nullptr;
 }
 
@@ -255,9 +244,15 @@ ScanOutcome run_scan_job(const ScanJob& job, const VerificationPlan& plan, const
   std::vector<std::string> ev = {"evaluate", how.measurement, "cloud.ply",
                                  "--artefact", absolute(job.artefact->certificate_path),
                                  "--calib", calibration, "--out", evaluation};
-  if (const PlanCheck* c = report_check(job))
-    ev.insert(ev.end(), {"--mpe-um", mm_arg(c->mpe), "--decision-rule", to_string(c->decision_rule)});
-  if (threads && how.measurement == "flatness-error") ev.insert(ev.end(), {"--threads", *threads});
+  const PlanCheck* rule_check = report_check(job);
+  if (rule_check) ev.insert(ev.end(), {"--mpe-um", mm_arg(rule_check->mpe)});
+  if (const PlanCheck* c = form_check(job)) {
+    ev.insert(ev.end(), {"--form-mpe-um", mm_arg(c->mpe)});
+    if (!rule_check) rule_check = c;
+  }
+  if (rule_check) ev.insert(ev.end(), {"--decision-rule", to_string(rule_check->decision_rule)});
+  // The Monte Carlo evaluations (F, P_F) run their trials on the given threads.
+  if (threads && how.measurement != "step") ev.insert(ev.end(), {"--threads", *threads});
   // Its exit code 1 (not all pass) is the checks' business.
   step("evaluate " + how.measurement, ev, run_evaluate);
   if (step_artefact && job.per_scan_report) {
@@ -454,11 +449,13 @@ int run_validate_uncertainty(const VerificationPlan& plan, const std::string& pl
   std::vector<ArtefactDraw> draws;
   Json skipped = Json::array();
   std::string recorded;
-  std::string flats;
+  std::string not_errors;  // scans whose checks are sensor characteristics, not errors
   for (const ScanJob& job : jobs) {
-    // A flat's scan has flatness_error checks only (one artefact per scan).
-    const bool flat = job.artefact->certificate.type == ArtefactType::kOpticalFlat;
-    if (job.scan->source == ScanSource::kSimulated && !flat) {
+    // One artefact per scan: a flat's scan has flatness_error checks only, a sphere's
+    // probing_form and probing_size ones.
+    const ArtefactType type = job.artefact->certificate.type;
+    const bool flat = type == ArtefactType::kOpticalFlat, sphere = type == ArtefactType::kSphere;
+    if (job.scan->source == ScanSource::kSimulated && !flat && !sphere) {
       simulated.push_back(&job);
       draws.push_back(plan_artefact_draw(job));
       continue;
@@ -466,16 +463,23 @@ int run_validate_uncertainty(const VerificationPlan& plan, const std::string& pl
     Json ids = Json::array();
     for (const PlanCheck* c : job.checks)
       for (const std::string& id : c->history_check_ids()) ids.push_back(id);
-    skipped.push_back(
-        {{"scan", job.scan->id},
-         {"checks", ids},
-         {"reason",
-          flat ? "flatness_error: F is the range of the measured points, the sensor's noise part "
-                 "of it, not an error against a truth the simulator knows, so |F| <= U is no "
-                 "coverage statement; U(F) is checked against repeats by "
-                 "tests/evaluate/flatness_error_test.cpp"
-               : "recorded scan: one set of frames, it cannot be repeated"}});
-    (flat ? flats : recorded) += ((flat ? flats : recorded).empty() ? "" : ", ") + job.scan->id;
+    std::string reason;
+    if (job.scan->source != ScanSource::kSimulated)
+      reason = "recorded scan: one set of frames, it cannot be repeated";
+    else if (flat)
+      reason = "flatness_error: F is the range of the measured points, the sensor's noise part of "
+               "it, not an error against a truth the simulator knows, so |F| <= U is no coverage "
+               "statement; U(F) is checked against repeats by "
+               "tests/evaluate/flatness_error_test.cpp";
+    else
+      reason = "probing_form, probing_size: P_F is a range (as F), and P_S contains the sensor's "
+               "own systematic size error on a curved surface (the value it is to show), so "
+               "neither |P_F| <= U nor |P_S| <= U is a coverage statement; U(P_F) and the random "
+               "part of U(P_S) are checked against repeats by "
+               "tests/evaluate/sphere_evaluation_test.cpp";
+    skipped.push_back({{"scan", job.scan->id}, {"checks", ids}, {"reason", reason}});
+    std::string& list = job.scan->source != ScanSource::kSimulated ? recorded : not_errors;
+    list += (list.empty() ? "" : ", ") + job.scan->id;
   }
   if (simulated.empty())
     throw InputError(plan.path +
@@ -484,10 +488,12 @@ int run_validate_uncertainty(const VerificationPlan& plan, const std::string& pl
                      (recorded.empty() ? std::string()
                                        : "recorded (" + recorded +
                                              "): recorded scans cannot be repeated") +
-                     (recorded.empty() || flats.empty() ? "" : ", or ") +
-                     (flats.empty() ? std::string()
-                                    : "a flat's (" + flats +
-                                          "): flatness_error is not an error against a truth") +
+                     (recorded.empty() || not_errors.empty() ? "" : ", or ") +
+                     (not_errors.empty()
+                          ? std::string()
+                          : "a flat's or a sphere's (" + not_errors +
+                                "): flatness_error, probing_form and probing_size are sensor "
+                                "characteristics, not errors against a truth") +
                      "; there is nothing to validate");
 
   UncertaintyValidationOptions options;

@@ -422,7 +422,7 @@ SimConfig default_sim_config() {
 
 const std::vector<std::string>& preset_names() {
   static const std::vector<std::string> names = {
-      "default_step_master", "default_ball_bar",        "default_flat",
+      "default_step_master",   "default_ball_bar",    "default_flat",           "default_sphere",
       "flat_noise_free_16bit", "pinhole_step_master", "scheimpflug_step_master"};
   return names;
 }
@@ -461,6 +461,21 @@ SimConfig preset_sim_config(const std::string& name) {
     c.stage.start_mm = -2.6;
     return c;
   }
+  if (name == "default_sphere") {
+    // The same sensor on a 3 mm reference sphere (no base plate: a sphere on a thin stem) for the
+    // VDI/VDE 2634-2 probing errors (certificate sim_sphere_3mm.json). Its centre on the camera
+    // origin; the lit cap spans ~370 columns and ~90 rows (62.6 rows per mm of height), so a
+    // 512x160 ROI holds it with a margin; 161 frames at 20 µm (~150 through the sphere), ~32000
+    // points.
+    SimConfig c = telecentric_with_artefact(ArtefactType::kSphere, "virtual-sphere-3mm");
+    c.artefact.sphere = SphereParams{1.5, 0.0, 0.0, 2.0};
+    c.cam_from_artefact.translation() = Eigen::Vector3d::Zero();
+    c.roi = Roi{976, 900, 512, 160};
+    c.stage.pitch_mm = 0.02;
+    c.stage.frames = 0;  // automatic: the sphere plus the margin
+    c.stage.auto_margin_mm = 0.1;
+    return c;
+  }
   if (name == "pinhole_step_master") return pinhole_base(false);
   if (name == "scheimpflug_step_master") return pinhole_base(true);
   if (name == "flat_noise_free_16bit") {
@@ -485,7 +500,7 @@ SimConfig preset_sim_config(const std::string& name) {
   }
   throw InputError("unknown simulator preset '" + name +
                    "' (known: default_step_master, default_ball_bar, default_flat, "
-                   "flat_noise_free_16bit, pinhole_step_master, scheimpflug_step_master)");
+                   "default_sphere, flat_noise_free_16bit, pinhole_step_master, scheimpflug_step_master)");
 }
 
 }  // namespace tracemet::sim

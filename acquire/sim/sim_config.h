@@ -143,6 +143,9 @@ struct SimConfig {
 //   "default_flat"           the same sensor, with its noise, on an optical flat (radius 5 mm, bow
 //                            0.5 µm; 0.125 µm over the central 5 mm), 768x160 ROI, 105 profiles
 //                            at 50 µm through the centre
+//   "default_sphere"         the same sensor on a reference sphere (radius 1.5 mm, no base) for the
+//                            VDI/VDE 2634-2 probing errors P_F and P_S, 512x160 ROI, 20 µm
+//                            pitch, automatic range
 //   "flat_noise_free_16bit"  optical flat (bow 0.5 µm), 16-bit frames, all noise off
 //   "pinhole_step_master"    25 mm lens (fx = fy = 7246 px) at ~60 mm, sheet not through the
 //                            projection centre (d != 0), same step master

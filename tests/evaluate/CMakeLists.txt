@@ -28,6 +28,9 @@ tracemet_add_test(evaluate flatness_mc_test LABELS slow TIMEOUT 1200 LIBS tracem
 # VDI/VDE 2634-2 flatness measurement error: the simulated flat's certificate against its
 # surface, F and U(F) over 20 synthetic noisy flats (~3 s), verdicts, bad input.
 tracemet_add_test(evaluate flatness_error_test LABELS unit LIBS tracemet_evaluate tracemet_sim)
+# VDI/VDE 2634-2 probing form error: a known form's range, U(P_F) over 20 synthetic noisy caps
+# (~2 s), budget, verdicts, bad input.
+tracemet_add_test(evaluate probing_form_test LABELS unit LIBS tracemet_evaluate)
 tracemet_add_test(evaluate mesh_distance_test LABELS unit LIBS tracemet_evaluate)
 # Pseudo-normal signs at concave edges and corners, sharp edges and a welded seam (grid and tree).
 tracemet_add_test(evaluate mesh_distance_concave_test LABELS unit LIBS tracemet_evaluate)

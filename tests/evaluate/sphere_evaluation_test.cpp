@@ -5,6 +5,7 @@
 // calibration term against a re-reconstruction with a perturbed calibration).
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
@@ -40,10 +41,11 @@ constexpr double kFdStepMm = 1e-5;
 constexpr double kFdTol = 1e-6;
 // The fitted ball diameters of the simulated ball bar are biased by the stripe extraction on
 // the curved surface (+0.32 and +0.21 µm measured, seed of SphereEvaluation.ball_bar, while
-// U(D) from the fit and calibration is 0.08 µm): an effect the diameter's uncertainty does not
-// model, which is why `tracemet verify` has no probing_size check yet. Bounded here at 1 µm
-// (0.12 object pixel) so that a regression shows; the centre distance is not affected (both
-// balls carry the same bias) and is asserted against its U.
+// U(D) from the fit and calibration is 0.08 µm; the 3 mm sphere +0.1 µm): the sensor's own
+// size error, which the probing size error P_S shows and U(P_S) does not contain
+// (sphere_evaluation.h). Bounded here at 1 µm (0.12 object pixel, the default plan's P_S MPE)
+// so that a regression shows; the centre distance is not affected (both balls carry the same
+// bias) and is asserted against its U.
 constexpr double kDiameterBiasMaxMm = 1.0e-3;
 // Linear prediction S·δθ against the re-evaluated change (first order; as in
 // step_evaluation_test): 5 % plus 0.02 µm for the stripe positions' scatter between
@@ -289,6 +291,244 @@ TEST(SphereEvaluation, WrongArtefactOrMissingBallIsAnError) {
   EXPECT_NE(test::input_error_message([&] { (void)evaluate_spheres(cloud, cert, nullptr); })
                 .find("found 0 of the 2 spheres"),
             std::string::npos);
+}
+
+fs::path sphere_certificate_path() {
+  return fs::path(TRACEMET_SOURCE_DIR) / "artefacts" / "certificates" / "sim_sphere_3mm.json";
+}
+
+TEST(SphereEvaluation, CertificateIsTheSimulatedSphere) {
+  const ArtefactCertificate cert = read_artefact_certificate(sphere_certificate_path().string());
+  const sim::SimConfig config = sim::preset_sim_config("default_sphere");
+  ASSERT_EQ(cert.type, ArtefactType::kSphere);
+  ASSERT_EQ(config.artefact.type, sim::ArtefactType::kSphere);
+  EXPECT_EQ(cert.id, config.artefact.id);
+  EXPECT_DOUBLE_EQ(cert.certified->calibrated_mm, 2.0 * config.artefact.sphere.radius_mm);
+  EXPECT_EQ(config.artefact.sphere.plate_half_size_mm, 0.0);  // nothing but the sphere
+  ASSERT_TRUE(cert.form.has_value());
+  EXPECT_EQ(cert.form->calibrated_mm, 0.0);  // the simulator's sphere is exact
+  // The form survives the certificate's JSON round trip.
+  const ArtefactCertificate back = artefact_certificate_from_json(to_json(cert), "round trip");
+  ASSERT_TRUE(back.form.has_value());
+  EXPECT_EQ(back.form->expanded_uncertainty_mm, cert.form->expanded_uncertainty_mm);
+}
+
+// A synthetic sphere cap without per-point covariances and without a calibration: P_S is
+// evaluated (Type A random term), P_F has no Monte Carlo, so it is not valid and its verdict
+// (and the summary's, the worse of the two) is inconclusive, never a pass; a certificate without
+// a form gives no P_F at all and says so; points beyond the inlier distance but near the sphere
+// (a stem, or a form error larger than the inlier distance) are counted and warned about once
+// they exceed the 0.3 % the rule may remove.
+TEST(SphereEvaluation, SphereWithoutCovarianceOrFormIsNeverAPassingFormError) {
+  const Sphere truth{Eigen::Vector3d(0.0, 0.0, 1.0), 1.5};
+  Rng rng(test::seed_from_test_name());
+  PointCloud cloud;
+  cloud.xyz = cap(truth, 1.2, 4000, 0.3e-3, rng);
+  ArtefactCertificate cert = read_artefact_certificate(sphere_certificate_path().string());
+  SphereEvaluationOptions options;
+  options.mpe_mm = 1e-3;
+  options.form_mpe_mm = 10e-3;
+  const SphereEvaluation ev = evaluate_spheres(cloud, cert, nullptr, options);
+  EXPECT_TRUE(ev.summary.valid);
+  EXPECT_EQ(ev.summary.random_source, "none");
+  EXPECT_EQ(ev.result.decision->verdict, Verdict::kPass);
+  ASSERT_TRUE(ev.probing_form.has_value());
+  EXPECT_FALSE(ev.probing_form->evaluated);
+  EXPECT_FALSE(ev.probing_form->valid);
+  EXPECT_EQ(ev.probing_form->decision->verdict, Verdict::kInconclusive);
+  EXPECT_EQ(ev.summary.verdict, Verdict::kInconclusive);
+  EXPECT_EQ(ev.summary.near_shell_points, 0u);
+
+  // 40 points (1 %) 50 µm outside the sphere: beyond the 20 µm inlier distance, within 5 times it.
+  PointCloud stem = cloud;
+  for (int i = 0; i < 40; ++i)
+    stem.xyz.push_back(truth.centre +
+                       (truth.radius + 0.05) * Eigen::Vector3d(std::cos(0.1 * i), std::sin(0.1 * i), 0.4).normalized());
+  cert.form.reset();
+  const SphereEvaluation no_form = evaluate_spheres(stem, cert, nullptr, options);
+  EXPECT_FALSE(no_form.probing_form.has_value());
+  EXPECT_EQ(no_form.summary.near_shell_points, 40u);
+  auto warned = [&](const std::string& text) {
+    for (const std::string& w : no_form.summary.warnings)
+      if (w.find(text) != std::string::npos) return true;
+    return false;
+  };
+  EXPECT_TRUE(warned("states no form deviation")) << no_form.summary.warnings.size();
+  EXPECT_TRUE(warned("40 points lie beyond the inlier distance"));
+  // Still trimmed the VDI/VDE 2634-2 way for P_S: ⌊0.3 %⌋ of the 4000 sphere points removed.
+  EXPECT_EQ(no_form.spheres[0].points, 4000u - 12u);
+  EXPECT_EQ(no_form.summary.verdict, Verdict::kPass);  // P_S alone
+}
+
+// The sphere's points are a subset of the cloud: the same sphere with 2000 other points before
+// it in the cloud (a plane 3 mm below) must give the same P_S, u and P_F as the sphere alone, and
+// name the same removed points shifted by 2000 (the trimmed fit's indices are mapped back to the
+// cloud; without the mapping the propagated u and the removed points would be the plane's).
+TEST(SphereEvaluation, SphereAmongOtherPointsGivesTheSameProbingErrors) {
+  constexpr double kSigmaMm = 0.3e-3, kSameTolMm = 1e-9;
+  constexpr std::size_t kOther = 2000;
+  const Sphere truth{Eigen::Vector3d(0.0, 0.0, 1.0), 1.5};
+  Rng rng(test::seed_from_test_name());
+  const auto sphere_points = cap(truth, 1.2, 3000, kSigmaMm, rng);
+  const auto cov = pack_covariance(kSigmaMm * kSigmaMm * Eigen::Matrix3d::Identity());
+  PointCloud alone, among;
+  for (std::size_t i = 0; i < kOther; ++i)
+    among.xyz.push_back(Eigen::Vector3d(uniform(rng, -3, 3), uniform(rng, -3, 3), -2.0));
+  for (const auto& p : sphere_points) {
+    alone.xyz.push_back(p);
+    among.xyz.push_back(p);
+  }
+  alone.covariance_mm2.assign(alone.xyz.size(), cov);
+  among.covariance_mm2.assign(among.xyz.size(), cov);
+  const ArtefactCertificate cert = read_artefact_certificate(sphere_certificate_path().string());
+  SphereEvaluationOptions options;
+  options.probing_form.monte_carlo_trials = 40;
+  const SphereEvaluation a = evaluate_spheres(alone, cert, nullptr, options);
+  const SphereEvaluation b = evaluate_spheres(among, cert, nullptr, options);
+  ASSERT_TRUE(a.probing_form && b.probing_form);
+  ASSERT_TRUE(a.probing_form->valid && b.probing_form->valid);
+  EXPECT_EQ(a.summary.random_source, "ply_covariance");
+  EXPECT_NEAR(b.result.value_mm, a.result.value_mm, kSameTolMm);
+  EXPECT_NEAR(b.result.u_random_propagated_mm, a.result.u_random_propagated_mm, kSameTolMm);
+  EXPECT_NEAR(b.result.u_random_type_a_mm, a.result.u_random_type_a_mm, kSameTolMm);
+  EXPECT_NEAR(b.probing_form->value_mm, a.probing_form->value_mm, kSameTolMm);
+  EXPECT_NEAR(b.probing_form->u_random_mm, a.probing_form->u_random_mm, kSameTolMm);
+  ASSERT_EQ(b.probing_form->removed.size(), a.probing_form->removed.size());
+  for (std::size_t k = 0; k < a.probing_form->removed.size(); ++k)
+    EXPECT_EQ(b.probing_form->removed[k], a.probing_form->removed[k] + kOther);
+  EXPECT_EQ(b.summary.unused_points, kOther + a.summary.unused_points);
+}
+
+// P_F's calibration term (a Monte Carlo of the calibration alone, first order per point, exact
+// in the removal and the range) against the spread of P_F over kCalibrationDraws
+// re-reconstructions of the same simulated frames with calibrations drawn from the covariance
+// (θ = θ̂ + L·z): the same noise in every one, so only the calibration varies. With 10 draws the
+// spread scatters by ~24 %, so the band is [0.5, 2]. A first-order propagation through the two
+// points that bound the range predicted a 3σ change of +0.38 µm where the reconstruction moved
+// P_F by +0.03 µm: the range's extremes are removed or replaced as the points move. Without a
+// covariance the term is 0.
+TEST(SphereEvaluation, ProbingFormCalibrationTermAgainstRedrawnCalibrations) {
+  constexpr int kCalibrationDraws = 10;
+  constexpr double kMinRatio = 0.5, kMaxRatio = 2.0;
+  const ArtefactCertificate cert = read_artefact_certificate(sphere_certificate_path().string());
+  const fs::path dir = test::binary_dir() / "test-scratch" / "SphereEvaluation.sphere_calibration";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  (void)sim::simulate_scan(sim::preset_sim_config("default_sphere"),
+                           seed_from_name("SphereEvaluation.sphere_calibration"), dir / "scan");
+  SheetOfLightSensor sensor = read_sensor_calibration((dir / "scan" / "truth.json").string());
+  auto evaluate = [&](const SheetOfLightSensor& s, int trials) {
+    SphereEvaluationOptions o = default_options();
+    o.probing_form.monte_carlo_trials = trials;
+    return evaluate_spheres(reconstruct_scan(ScanDirectory(dir / "scan"), s, ReconstructOptions{}),
+                            cert, &s, o);
+  };
+  const SphereEvaluation plain = evaluate(sensor, 20);
+  EXPECT_FALSE(plain.probing_form->calibration_evaluated);
+  EXPECT_EQ(plain.probing_form->u_calibration_mm, 0.0);
+  Rng rng(seed_from_name("SphereEvaluation.sphere_calibration_covariance"));
+  sensor.covariance = test::test_sensor_covariance(sensor, rng);
+  sensor.id += "+test-covariance";
+  const SphereEvaluation ev = evaluate(sensor, 100);
+  const ProbingFormResult& pf = *ev.probing_form;
+  ASSERT_TRUE(pf.valid) << pf.status;
+  ASSERT_TRUE(pf.calibration_evaluated);
+  EXPECT_NEAR(pf.U_value_mm,
+              2.0 * std::sqrt(pf.u_random_mm * pf.u_random_mm + pf.u_artefact_mm * pf.u_artefact_mm +
+                              pf.u_calibration_mm * pf.u_calibration_mm),
+              1e-15);
+  const Eigen::MatrixXd l = Eigen::LLT<Eigen::MatrixXd>(sensor.covariance).matrixL();
+  std::vector<double> values;
+  for (int k = 0; k < kCalibrationDraws; ++k) {
+    Eigen::VectorXd z(l.cols());
+    for (Eigen::Index i = 0; i < z.size(); ++i) z[i] = rng.normal();
+    const SheetOfLightSensor drawn = test::perturbed_sensor(sensor, l * z);
+    values.push_back(evaluate(drawn, 20).probing_form->value_mm);
+  }
+  double mean = 0.0, ss = 0.0;
+  for (double v : values) mean += v / kCalibrationDraws;
+  for (double v : values) ss += (v - mean) * (v - mean);
+  const double spread = std::sqrt(ss / (kCalibrationDraws - 1));
+  std::printf("[sphere calibration] P_F %.4f um: u_cal %.4f um (Monte Carlo), spread over %d "
+              "redrawn calibrations %.4f um; u_random %.4f um\n",
+              pf.value_mm * 1e3, pf.u_calibration_mm * 1e3, kCalibrationDraws, spread * 1e3,
+              pf.u_random_mm * 1e3);
+  EXPECT_GT(pf.u_calibration_mm / spread, kMinRatio);
+  EXPECT_LT(pf.u_calibration_mm / spread, kMaxRatio);
+  fs::remove_all(dir);
+}
+
+// The simulated 3 mm sphere (preset default_sphere) over kSphereRepeats seeds, reconstructed
+// with the true calibration: every evaluation valid, the VDI/VDE 2634-2 trimming applied (⌊0.3 %⌋
+// removed from the fit of P_S and P_F), P_S within kDiameterBiasMaxMm, P_F evaluated with its
+// Monte Carlo. The repeats check the uncertainties' random parts against their scatter: the
+// standard deviation s_D of the diameters against the mean random u(D), and s_F of P_F against
+// the mean Monte Carlo u(P_F) (≈ √2·s_F, probing_form.h). With 10 repeats s scatters by ~24 %
+// (1/√(2·9)), so these bands (about 3 of those around the expected ratio, 1 for D and √2 for
+// P_F) catch a u missing the scatter's main term or off by a large factor only; the synthetic
+// ProbingForm test checks u(P_F) to 25 % over 100 repeats. Measured: 1.00 and 1.22.
+TEST(SphereEvaluation, SimulatedSphereProbingErrorsAndTheirRandomUncertainty) {
+  constexpr int kSphereRepeats = 10;
+  constexpr double kMinDiameterRatio = 0.5, kMaxDiameterRatio = 2.0;
+  constexpr double kMinFormRatio = 1.41 / 2.0, kMaxFormRatio = 1.41 * 2.0;
+  const ArtefactCertificate cert = read_artefact_certificate(sphere_certificate_path().string());
+  const fs::path dir = test::binary_dir() / "test-scratch" / "SphereEvaluation.sphere";
+  SphereEvaluationOptions options = default_options();
+  options.mpe_mm = 1e-3;
+  options.form_mpe_mm = 10e-3;
+  options.probing_form.monte_carlo_trials = 50;
+  std::vector<double> d, f;
+  double sum_u_d = 0.0, sum_u_f = 0.0;
+  for (int i = 0; i < kSphereRepeats; ++i) {
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    (void)sim::simulate_scan(sim::preset_sim_config("default_sphere"),
+                             seed_from_name("SphereEvaluation.sphere") + i, dir / "scan");
+    const SheetOfLightSensor sensor = read_sensor_calibration((dir / "scan" / "truth.json").string());
+    const PointCloud cloud =
+        reconstruct_scan(ScanDirectory(dir / "scan"), sensor, ReconstructOptions{});
+    options.probing_form.seed = static_cast<std::uint64_t>(i) + 1;
+    const SphereEvaluation ev = evaluate_spheres(cloud, cert, &sensor, options);
+    ASSERT_TRUE(ev.summary.valid);
+    ASSERT_EQ(ev.spheres.size(), 1u);
+    ASSERT_TRUE(ev.probing_form.has_value());
+    const ProbingFormResult& pf = *ev.probing_form;
+    ASSERT_TRUE(pf.valid) << pf.status;
+    EXPECT_EQ(pf.points_removed,
+              static_cast<std::size_t>(std::floor(0.003 * static_cast<double>(pf.points_given))));
+    EXPECT_EQ(ev.spheres[0].points, pf.points_used);
+    EXPECT_EQ(ev.summary.near_shell_points, 0u);
+    EXPECT_LT(std::abs(ev.result.error_mm), kDiameterBiasMaxMm);
+    EXPECT_EQ(ev.result.error_name, "probing_size_error");
+    // Both verdicts pass on the nominal sensor, so the summary's does.
+    EXPECT_EQ(ev.result.decision->verdict, Verdict::kPass);
+    EXPECT_EQ(pf.decision->verdict, Verdict::kPass);
+    EXPECT_EQ(ev.summary.verdict, Verdict::kPass);
+    std::printf("[sphere %d] D %.5f mm P_S %+.3f um (u random %.3f, U %.3f) P_F %.3f um (u MC %.3f, "
+                "noise bias %+.3f) points %zu\n",
+                i, ev.result.value_mm, ev.result.error_mm * 1e3, ev.result.u_random_mm * 1e3,
+                ev.result.U_error_mm * 1e3, pf.value_mm * 1e3, pf.u_random_mm * 1e3,
+                pf.monte_carlo.noise_bias_mm * 1e3, pf.points_given);
+    d.push_back(ev.result.value_mm);
+    f.push_back(pf.value_mm);
+    sum_u_d += ev.result.u_random_mm;
+    sum_u_f += pf.u_random_mm;
+  }
+  auto stddev = [](const std::vector<double>& v) {
+    double m = 0.0, ss = 0.0;
+    for (double x : v) m += x / v.size();
+    for (double x : v) ss += (x - m) * (x - m);
+    return std::sqrt(ss / (v.size() - 1));
+  };
+  const double ratio_d = sum_u_d / kSphereRepeats / stddev(d);
+  const double ratio_f = sum_u_f / kSphereRepeats / stddev(f);
+  std::printf("u(D)/s_D %.2f (s_D %.4f um), u(P_F)/s_F %.2f (s_F %.4f um)\n", ratio_d,
+              stddev(d) * 1e3, ratio_f, stddev(f) * 1e3);
+  EXPECT_GT(ratio_d, kMinDiameterRatio);
+  EXPECT_LT(ratio_d, kMaxDiameterRatio);
+  EXPECT_GT(ratio_f, kMinFormRatio);
+  EXPECT_LT(ratio_f, kMaxFormRatio);
+  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -32,21 +32,21 @@ TEST(VerificationPlan, TheDefaultPlanReads) {
   const VerificationPlan plan = read_verification_plan(path, with_presets());
   EXPECT_EQ(plan.id, "default_step_master");
   EXPECT_EQ(plan.decision_rule, DecisionRule::kGuardBanded);
-  // Members of a JSON object come in name order: ball_bar, flat, step_master; sim_ball_bar,
-  // sim_default, sim_flat.
-  ASSERT_EQ(plan.artefacts.size(), 3u);
+  // Members of a JSON object come in name order: ball_bar, flat, sphere, step_master;
+  // sim_ball_bar, sim_default, sim_flat, sim_sphere.
+  ASSERT_EQ(plan.artefacts.size(), 4u);
   EXPECT_EQ(plan.artefact("step_master").certificate.id, "virtual-step-master-20-50-100-300um");
   EXPECT_TRUE(
       fs::equivalent(plan.artefact("step_master").certificate_path,
                      kSource / "artefacts/certificates/sim_step_master_20_50_100_300um.json"));
   EXPECT_EQ(plan.artefact("ball_bar").certificate.type, ArtefactType::kBallBar);
-  ASSERT_EQ(plan.scans.size(), 3u);
+  ASSERT_EQ(plan.scans.size(), 4u);
   EXPECT_EQ(plan.scans[1].id, "sim_default");
   EXPECT_EQ(plan.scans[1].source, ScanSource::kSimulated);
   EXPECT_EQ(plan.scans[1].sensor_preset, "default_step_master");
   EXPECT_EQ(plan.scans[1].seed, 1u);
   EXPECT_EQ(plan.scans[0].sensor_preset, "default_ball_bar");
-  ASSERT_EQ(plan.checks.size(), 4u);
+  ASSERT_EQ(plan.checks.size(), 6u);
   const PlanCheck& steps = plan.checks[0];
   EXPECT_EQ(steps.kind, CheckKind::kStepError);
   EXPECT_EQ(steps.steps, (std::vector<std::string>{"L1", "L2", "L3", "L4"}));
@@ -79,6 +79,22 @@ TEST(VerificationPlan, TheDefaultPlanReads) {
   EXPECT_EQ(flatness.tolerance.lower, 0.0);  // F is a range: one-sided zone
   EXPECT_NEAR(flatness.tolerance.upper, 3e-3, kMpeTolMm);
   EXPECT_FALSE(flatness.mpe_source.empty());
+  // The sphere: P_S two-sided in ±1 µm, P_F one-sided in [0, 10 µm], one scan, a certified form.
+  EXPECT_EQ(plan.artefact("sphere").certificate.type, ArtefactType::kSphere);
+  EXPECT_TRUE(plan.artefact("sphere").certificate.form.has_value());
+  EXPECT_EQ(plan.scans[3].sensor_preset, "default_sphere");
+  const PlanCheck& size = plan.checks[4];
+  EXPECT_EQ(size.kind, CheckKind::kProbingSize);
+  EXPECT_EQ(size.scan_id, "sim_sphere");
+  EXPECT_NEAR(size.tolerance.lower, -1e-3, kMpeTolMm);
+  EXPECT_NEAR(size.tolerance.upper, 1e-3, kMpeTolMm);
+  const PlanCheck& form = plan.checks[5];
+  EXPECT_EQ(form.kind, CheckKind::kProbingForm);
+  EXPECT_EQ(form.scan_id, "sim_sphere");
+  EXPECT_EQ(form.tolerance.lower, 0.0);  // P_F is a range: one-sided zone
+  EXPECT_NEAR(form.tolerance.upper, 10e-3, kMpeTolMm);
+  EXPECT_FALSE(size.mpe_source.empty());
+  EXPECT_FALSE(form.mpe_source.empty());
 }
 
 // A plan in DIR/plans/ whose certificates are in DIR/certs/ (paths relative to the plan).

@@ -197,17 +197,23 @@ TEST(Render, StripeStaysInsideTheRoiOfEveryPreset) {
     const FrameRenderer renderer(c, *artefact);
     const ScanPlan plan = plan_scan(c, *artefact);
     // Readings and the lit pixels each must show: the artefacts under the whole line light more
-    // pixels than the ROI is wide (a stripe at least a pixel thick across it). The ball bar's
-    // line is empty between and beside its balls: the frames through the ball centres must
+    // pixels than the ROI is wide (a stripe at least a pixel thick across it). The line of a
+    // ball bar or a sphere is empty beside its balls: the frames through the ball centres must
     // light more than the ball's chord, 2r·m pixels; the other frames are checked for rows only.
     std::vector<std::pair<double, int>> readings;
     const bool ball_bar = c.artefact.type == ArtefactType::kBallBar;
+    const bool sphere = c.artefact.type == ArtefactType::kSphere;
     for (int frame : {0, plan.frames / 4, plan.frames / 2, 3 * plan.frames / 4, plan.frames - 1})
-      readings.emplace_back(plan.position_mm(frame), ball_bar ? 0 : c.roi.width);
-    if (ball_bar) {
-      const int chord_px = static_cast<int>(2.0 * c.artefact.ball_bar.radius_mm * c.camera.params[0]);
-      for (const Eigen::Vector3d& centre :
-           {c.artefact.ball_bar.centre_a_mm, c.artefact.ball_bar.centre_b_mm})
+      readings.emplace_back(plan.position_mm(frame), ball_bar || sphere ? 0 : c.roi.width);
+    if (ball_bar || sphere) {
+      const double radius_mm = ball_bar ? c.artefact.ball_bar.radius_mm : c.artefact.sphere.radius_mm;
+      const int chord_px = static_cast<int>(2.0 * radius_mm * c.camera.params[0]);
+      const std::vector<Eigen::Vector3d> centres =
+          ball_bar ? std::vector<Eigen::Vector3d>{c.artefact.ball_bar.centre_a_mm,
+                                                  c.artefact.ball_bar.centre_b_mm}
+                   : std::vector<Eigen::Vector3d>{
+                         Eigen::Vector3d(0.0, 0.0, c.artefact.sphere.centre_z_mm)};
+      for (const Eigen::Vector3d& centre : centres)
         readings.emplace_back(reading_through(c, centre), chord_px);
     }
     int row_min = c.roi.height, row_max = -1;

@@ -273,6 +273,35 @@ TEST_F(CliTest, HostileInputsAreErrorsNotCrashes) {
   EXPECT_FALSE(fs::exists(dir / "scan"));
 }
 
+// `evaluate spheres` on bad input: bad option values are usage errors naming the option (exit 2),
+// a certificate of the wrong type or a cloud without the certified sphere input errors (exit 3);
+// never an output file.
+TEST_F(CliTest, EvaluateSpheresBadInputNamesTheProblem) {
+  const fs::path dir = test::scratch_dir();
+  ASSERT_EQ(reconstruct(scan(), dir / "cloud.ply").exit_code, 0);
+  const fs::path certs = fs::path(TRACEMET_SOURCE_DIR) / "artefacts" / "certificates";
+  const std::string base = "evaluate spheres " + (dir / "cloud.ply").string() + " --out " +
+                           (dir / "r.json").string() + " --artefact ";
+  const std::string sphere = (certs / "sim_sphere_3mm.json").string();
+  struct Case {
+    std::string args;
+    int exit_code;
+    std::string says;
+  };
+  for (const Case& c :
+       {Case{sphere + " --form-mpe-um -1", 2, "--form-mpe-um"},
+        Case{sphere + " --mc-trials 5", 2, "--mc-trials"},
+        Case{sphere + " --threads many", 2, "--threads"},
+        Case{(certs / "sim_step_master_20_50_100_300um.json").string(), 3, "not a ball_bar or sphere"},
+        // The small scan shows the step master: no 3 mm sphere in it.
+        Case{sphere, 3, "found 0 of the 1 spheres"}}) {
+    const RunResult r = run(base + c.args, dir);
+    EXPECT_EQ(r.exit_code, c.exit_code) << c.args << r.err;
+    EXPECT_THAT(r.err, HasSubstr(c.says)) << c.args;
+    EXPECT_FALSE(fs::exists(dir / "r.json")) << c.args;
+  }
+}
+
 TEST_F(CliTest, UsageErrors) {
   const fs::path dir = test::scratch_dir();
   EXPECT_EQ(run("frobnicate", dir).exit_code, 2);

@@ -104,6 +104,9 @@ Json check(const Json& verification, const std::string& id) {
   return Json();
 }
 
+constexpr double kNominalProbingSizeMm = 0.108e-3, kProbingSizeScatterMm = 0.026e-3;
+constexpr double kNominalProbingFormMm = 7.030e-3, kProbingFormScatterMm = 0.175e-3;
+
 TEST(VerifyCli, DefaultPlanPassesOnTheNominalSystemAndRecordsEveryCheck) {
   const fs::path d = scratch("Default");
   const auto r = run_tracemet(verify_args(source("artefacts/plans/default_step_master.json"),
@@ -113,7 +116,8 @@ TEST(VerifyCli, DefaultPlanPassesOnTheNominalSystemAndRecordsEveryCheck) {
   EXPECT_EQ(schema_errors(source("reports/schema/verification.schema.json"), json), "");
   const Json v = read_json_file(json.string());
   EXPECT_EQ(v["overall"]["verdict"], "pass");
-  ASSERT_EQ(v["checks"].size(), 7u);  // step_error.L1..L4, linearity, sphere_spacing, flatness_error
+  // step_error.L1..L4, linearity, sphere_spacing, flatness_error, probing_size, probing_form
+  ASSERT_EQ(v["checks"].size(), 9u);
   for (const auto& c : v["checks"]) EXPECT_EQ(c["verdict"], "pass") << c["check_id"];
   EXPECT_EQ(check(v, "step_error.L2")["mpe_zone_mm"], Json::array({-1e-3, 1e-3}));
   // Linearity's zone: 0.1 % of the certified full scale (470 µm) = 0.47 µm.
@@ -131,9 +135,27 @@ TEST(VerifyCli, DefaultPlanPassesOnTheNominalSystemAndRecordsEveryCheck) {
   EXPECT_LT(f["value_mm"].get<double>() + f["U_mm"].get<double>(), 3e-3);
   EXPECT_EQ(scan(v, "sim_flat")["evaluation"], "scans/sim_flat/flatness_error.json");
   EXPECT_TRUE(scan(v, "sim_flat")["report"].is_null());
+  // The sphere's two checks come from one evaluation: P_S in ±1 µm, P_F in [0, 10 µm]. The
+  // nominal P_S is the sensor's curved-surface stripe bias (+0.11 µm, seed 1) and P_F the range of
+  // its grazing-incidence noise (7.03 µm): both pass with their U.
+  const Json ps = check(v, "probing_size"), pf = check(v, "probing_form");
+  EXPECT_EQ(ps["kind"], "probing_size");
+  EXPECT_EQ(ps["mpe_zone_mm"], Json::array({-1e-3, 1e-3}));
+  EXPECT_EQ(pf["kind"], "probing_form");
+  EXPECT_EQ(pf["mpe_zone_mm"], Json::array({0.0, 10e-3}));
+  // Seed 1 gives P_S +0.108 µm and P_F 7.030 µm (`tracemet verify` of the default plan); held to
+  // 3 standard deviations of their scatter between seeds (0.026 µm and 0.175 µm over 10 seeds,
+  // evaluate.sphere_evaluation_test), which a change of the stripe extraction or the fits on a
+  // curved surface would leave.
+  EXPECT_NEAR(ps["value_mm"].get<double>(), kNominalProbingSizeMm, 3 * kProbingSizeScatterMm);
+  EXPECT_NEAR(pf["value_mm"].get<double>(), kNominalProbingFormMm, 3 * kProbingFormScatterMm);
+  EXPECT_GT(pf["U_mm"].get<double>(), 0.0);
+  EXPECT_LT(pf["value_mm"].get<double>() + pf["U_mm"].get<double>(), 10e-3);
+  EXPECT_EQ(scan(v, "sim_sphere")["evaluation"], "scans/sim_sphere/spheres.json");
+  EXPECT_TRUE(scan(v, "sim_sphere")["report"].is_null());
 
   VerificationHistory h((d / "h.sqlite").string());
-  EXPECT_EQ(h.record_count(), 7);
+  EXPECT_EQ(h.record_count(), 9);
   const auto flat = h.history("flatness_error");
   ASSERT_EQ(flat.size(), 1u);
   EXPECT_EQ(flat[0].value_mm, f["value_mm"].get<double>());
@@ -153,6 +175,7 @@ TEST(VerifyCli, DefaultPlanPassesOnTheNominalSystemAndRecordsEveryCheck) {
   for (const char* id : {"id=\"overall-verdict\"", "data-verdict=\"pass\"", "id=\"checks-table\"",
                          "id=\"chart-step_error_L1\"", "id=\"chart-linearity\"",
                          "id=\"chart-flatness_error\"", "id=\"check-row-flatness_error\"",
+                         "id=\"chart-probing_form\"", "id=\"chart-probing_size\"",
                          "default-src 'none'"})
     EXPECT_NE(html.find(id), std::string::npos) << id;
   EXPECT_EQ(html.find("<script"), std::string::npos);
@@ -160,12 +183,17 @@ TEST(VerifyCli, DefaultPlanPassesOnTheNominalSystemAndRecordsEveryCheck) {
 
 // The three faults on the shipped default plan, each applied to both simulated scans
 // and reconstructed with the nominal calibration. Measured on seed 1 (step MPE 1 µm, sphere
-// spacing MPE 2 µm; nominal L4 −0.155 µm, SD −0.06 µm, U(SD) 0.30 µm):
+// spacing MPE 2 µm; nominal L4 −0.155 µm, SD −0.03 µm, U(SD) 0.30 µm):
 //   laser plane tilted 0.5° about its stripe line: the triangulation angle changes and heights
 //     scale by ~1.5 % (L3 +2.4 µm, L4 +6.9 µm) and the bar lengthens (SD +25 µm);
 //   stage direction off by 0.2° (rotated about the stripe line): a shear along the scan that
 //     leaves parallel planes parallel, so every step passes, but SD −5.8 µm;
 //   magnification ±0.1 %: heights ±0.47 µm on L4 (inside 1 µm), SD ∓4.9 µm.
+// On the 3 mm sphere (P_S MPE 1 µm, nominal +0.11 µm, U 0.20 µm; P_F MPE 10 µm, nominal 7.03 µm,
+// U 0.43 µm): the tilt gives P_S −19.9 µm and P_F 11.07 µm (both fail), the stage direction
+// P_S +2.20 µm (P_F 8.44 µm passes), the magnification −/+0.1 % P_S −1.75/+2.00 µm (P_F 7.57/
+// 7.28 µm): affine errors make the sphere a slight ellipsoid, which changes its diameter more
+// than its form.
 // The flatness measurement error F (MPE 3 µm, nominal 1.9932 µm with U 0.153 µm) passes under
 // every fault: each fault is an affine map of the scan, which keeps the flat's plane a plane,
 // so F stays the noise range: laser tilt 2.0012 µm, stage direction 1.9848 µm, magnification
@@ -187,10 +215,12 @@ TEST(VerifyCli, EachSimulatedFaultFailsTheDefaultPlan) {
   };
   const std::vector<Case> cases = {
       {"laser_tilt", {{"laser_plane_tilt_deg", 0.5}},
-       {"sphere_spacing", "step_error.L3", "step_error.L4"}},
-      {"stage_direction", {{"stage_direction_deg", 0.2}}, {"sphere_spacing"}},
-      {"magnification_minus", {{"magnification_relative", -0.001}}, {"sphere_spacing"}},
-      {"magnification_plus", {{"magnification_relative", 0.001}}, {"sphere_spacing"}}};
+       {"probing_form", "probing_size", "sphere_spacing", "step_error.L3", "step_error.L4"}},
+      {"stage_direction", {{"stage_direction_deg", 0.2}}, {"probing_size", "sphere_spacing"}},
+      {"magnification_minus", {{"magnification_relative", -0.001}},
+       {"probing_size", "sphere_spacing"}},
+      {"magnification_plus", {{"magnification_relative", 0.001}},
+       {"probing_size", "sphere_spacing"}}};
   for (const Case& c : cases) {
     const std::string plan = write_default_plan_with_fault(d, c.id, c.fault);
     const fs::path out = d / ("out-" + c.id);
@@ -212,7 +242,7 @@ TEST(VerifyCli, EachSimulatedFaultFailsTheDefaultPlan) {
     for (const std::string& f : c.failed) EXPECT_NE(html.find(f), std::string::npos) << f;
   }
   EXPECT_EQ(VerificationHistory((d / "h.sqlite").string()).record_count(),
-            7 * static_cast<long long>(cases.size()));
+            9 * static_cast<long long>(cases.size()));
 }
 
 // A plan of the simulated flat (preset default_flat, seed 1, or `config`) against `cert` with
@@ -351,8 +381,8 @@ TEST(VerifyCli, BadInputLeavesHistoryAndOutputUntouched) {
       d, "no_unit", "",
       "[{\"kind\": \"step_error\", \"artefact\": \"step_master\", \"scan\": \"sim\", \"steps\": "
       "\"all\", \"mpe\": 2.5}]");
-  const std::string flatness = write_plan(
-      d, "unsupported", "",
+  const std::string wrong_artefact = write_plan(
+      d, "wrong_artefact", "",
       "[{\"kind\": \"linearity\", \"artefact\": \"step_master\", \"scan\": \"sim\", "
       "\"mpe_percent\": 0.1}, {\"kind\": \"probing_form\", \"artefact\": \"step_master\", "
       "\"scan\": \"sim\", \"mpe_um\": 1}]");
@@ -367,11 +397,34 @@ TEST(VerifyCli, BadInputLeavesHistoryAndOutputUntouched) {
     EXPECT_FALSE(fs::exists(d / "out")) << c.plan;
     EXPECT_EQ(read_file((d / "h.sqlite").string()), history_bytes) << c.plan;
   }
-  // A kind the pipeline cannot evaluate is named (exit 3, the plan's other checks not run).
-  const auto u = run_tracemet(verify_args(flatness, d / "h.sqlite", d / "out"), d);
+  // A check on an artefact of the wrong type is named (exit 3, the plan's other checks not run).
+  const auto u = run_tracemet(verify_args(wrong_artefact, d / "h.sqlite", d / "out"), d);
   EXPECT_EQ(u.exit_code, kExitInvalidInput) << u.err;
   EXPECT_TRUE(u.err.find("probing_form") != std::string::npos) << u.err;
   EXPECT_FALSE(fs::exists(d / "out"));
+  // A probing_form check on a sphere whose certificate states no form: named by the plan reader,
+  // before any scan.
+  Json sphere_cert = read_json_file(source("artefacts/certificates/sim_sphere_3mm.json"));
+  sphere_cert.erase("form");
+  const fs::path formless = d / "sphere_without_form.json";
+  write_file_atomic(formless.string(), sphere_cert.dump(2));
+  const Json formless_plan = {
+      {"schema", "tracemet.verification_plan/1"},
+      {"id", "formless"},
+      {"decision_rule", "iso14253_guard_banded"},
+      {"artefacts", {{"sphere", {{"certificate", formless.string()}}}}},
+      {"scans", {{"sim_sphere", {{"type", "simulated"}, {"preset", "default_sphere"}, {"seed", 1}}}}},
+      {"checks",
+       {{{"id", "probing_form"}, {"kind", "probing_form"}, {"artefact", "sphere"},
+         {"scan", "sim_sphere"}, {"mpe_um", 10.0}}}}};
+  write_file_atomic((d / "formless.json").string(), formless_plan.dump(2));
+  const auto fl = run_tracemet(verify_args((d / "formless.json").string(), d / "h.sqlite", d / "out"), d);
+  EXPECT_EQ(fl.exit_code, kExitInvalidInput) << fl.err;
+  EXPECT_NE(fl.err.find("checks[0].artefact"), std::string::npos) << fl.err;
+  EXPECT_NE(fl.err.find("sphere_without_form.json of 'sphere' has no \"form\""), std::string::npos)
+      << fl.err;
+  EXPECT_FALSE(fs::exists(d / "out"));
+  EXPECT_EQ(read_file((d / "h.sqlite").string()), history_bytes);
 
   // A history file that is not a tracemet database.
   const fs::path text = d / "not_a_history.sqlite";
