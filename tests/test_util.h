@@ -3,11 +3,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "core/error.h"
 #include "core/random.h"
@@ -55,6 +57,15 @@ inline std::string input_error_message(const std::function<void()>& f) {
   }
   ADD_FAILURE() << "expected an InputError";
   return "";
+}
+
+// The sample standard deviation (divisor n − 1) of n >= 2 values, e.g. the scatter of a
+// quantity over repeated simulated measurements.
+inline double sample_stddev(const std::vector<double>& v) {
+  double mean = 0.0, ss = 0.0;
+  for (double x : v) mean += x / static_cast<double>(v.size());
+  for (double x : v) ss += (x - mean) * (x - mean);
+  return std::sqrt(ss / static_cast<double>(v.size() - 1));
 }
 
 }  // namespace tracemet::test

@@ -101,7 +101,8 @@ TEST(FlatnessError, FAndUOfAKnownFormWithNoise) {
   Rng rng(test::seed_from_test_name());
   FlatnessErrorOptions options;
   options.monte_carlo_trials = 40;
-  double sum = 0.0, sum2 = 0.0, sum_u = 0.0;
+  std::vector<double> values;
+  double sum_u = 0.0;
   for (int i = 0; i < kRepeats; ++i) {
     const PointCloud cloud = synthetic_flat(0.045, 2.6, kNoiseSigmaMm, kNoiseSigmaMm, rng);
     options.seed = static_cast<std::uint64_t>(i) + 1;
@@ -115,12 +116,10 @@ TEST(FlatnessError, FAndUOfAKnownFormWithNoise) {
               static_cast<std::size_t>(std::floor(0.003 * ev.points_in_area + 1e-9)));
     EXPECT_LE(ev.minimum_zone_mm, ev.value_mm);
     EXPECT_GT(ev.flatness.uncertainty.ls_peak_to_valley.noise_bias_mm, 0.0);
-    sum += ev.value_mm;
-    sum2 += ev.value_mm * ev.value_mm;
+    values.push_back(ev.value_mm);
     sum_u += ev.u_random_mm;
   }
-  const double mean = sum / kRepeats;
-  const double s = std::sqrt((sum2 - kRepeats * mean * mean) / (kRepeats - 1));
+  const double s = test::sample_stddev(values);
   const double ratio = (sum_u / kRepeats) / s;
   EXPECT_GT(ratio, kMinRatio) << "u_MC " << sum_u / kRepeats << " s " << s;
   EXPECT_LT(ratio, kMaxRatio) << "u_MC " << sum_u / kRepeats << " s " << s;

@@ -124,7 +124,8 @@ TEST(ProbingForm, MonteCarloUncertaintyAgainstTheScatterOfRepeats) {
                                          kSigmaMm * kSigmaMm * Eigen::Matrix3d::Identity());
   ProbingFormOptions options;
   options.monte_carlo_trials = 40;
-  double sum = 0.0, sum2 = 0.0, sum_u = 0.0;
+  std::vector<double> values;
+  double sum_u = 0.0;
   for (int i = 0; i < kRepeats; ++i) {
     auto pts = grid_cap(truth, 70.0 * M_PI / 180.0, kPoints, [](double, double) { return 0.0; });
     for (auto& p : pts) p += kSigmaMm * Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal());
@@ -137,12 +138,12 @@ TEST(ProbingForm, MonteCarloUncertaintyAgainstTheScatterOfRepeats) {
     EXPECT_GT(r.monte_carlo.noise_bias_mm, 0.0);
     EXPECT_LE(r.monte_carlo.interval_low_mm, r.monte_carlo.mc_mean_mm);
     EXPECT_GE(r.monte_carlo.interval_high_mm, r.monte_carlo.mc_mean_mm);
-    sum += r.value_mm;
-    sum2 += r.value_mm * r.value_mm;
+    values.push_back(r.value_mm);
     sum_u += r.u_random_mm;
   }
-  const double mean = sum / kRepeats;
-  const double s = std::sqrt((sum2 - kRepeats * mean * mean) / (kRepeats - 1));
+  double mean = 0.0;
+  for (double v : values) mean += v / kRepeats;
+  const double s = test::sample_stddev(values);
   const double ratio = (sum_u / kRepeats) / s;
   EXPECT_GT(ratio, kMinRatio) << "u_MC " << sum_u / kRepeats << " s " << s;
   EXPECT_LT(ratio, kMaxRatio) << "u_MC " << sum_u / kRepeats << " s " << s;

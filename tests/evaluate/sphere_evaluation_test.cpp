@@ -445,10 +445,7 @@ TEST(SphereEvaluation, ProbingFormCalibrationTermAgainstRedrawnCalibrations) {
     const SheetOfLightSensor drawn = test::perturbed_sensor(sensor, l * z);
     values.push_back(evaluate(drawn, 20).probing_form->value_mm);
   }
-  double mean = 0.0, ss = 0.0;
-  for (double v : values) mean += v / kCalibrationDraws;
-  for (double v : values) ss += (v - mean) * (v - mean);
-  const double spread = std::sqrt(ss / (kCalibrationDraws - 1));
+  const double spread = test::sample_stddev(values);
   std::printf("[sphere calibration] P_F %.4f um: u_cal %.4f um (Monte Carlo), spread over %d "
               "redrawn calibrations %.4f um; u_random %.4f um\n",
               pf.value_mm * 1e3, pf.u_calibration_mm * 1e3, kCalibrationDraws, spread * 1e3,
@@ -514,16 +511,10 @@ TEST(SphereEvaluation, SimulatedSphereProbingErrorsAndTheirRandomUncertainty) {
     sum_u_d += ev.result.u_random_mm;
     sum_u_f += pf.u_random_mm;
   }
-  auto stddev = [](const std::vector<double>& v) {
-    double m = 0.0, ss = 0.0;
-    for (double x : v) m += x / v.size();
-    for (double x : v) ss += (x - m) * (x - m);
-    return std::sqrt(ss / (v.size() - 1));
-  };
-  const double ratio_d = sum_u_d / kSphereRepeats / stddev(d);
-  const double ratio_f = sum_u_f / kSphereRepeats / stddev(f);
+  const double ratio_d = sum_u_d / kSphereRepeats / test::sample_stddev(d);
+  const double ratio_f = sum_u_f / kSphereRepeats / test::sample_stddev(f);
   std::printf("u(D)/s_D %.2f (s_D %.4f um), u(P_F)/s_F %.2f (s_F %.4f um)\n", ratio_d,
-              stddev(d) * 1e3, ratio_f, stddev(f) * 1e3);
+              test::sample_stddev(d) * 1e3, ratio_f, test::sample_stddev(f) * 1e3);
   EXPECT_GT(ratio_d, kMinDiameterRatio);
   EXPECT_LT(ratio_d, kMaxDiameterRatio);
   EXPECT_GT(ratio_f, kMinFormRatio);
