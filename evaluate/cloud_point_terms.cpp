@@ -45,7 +45,7 @@ bool CloudPointTerms::random_covariance(std::size_t i, Eigen::Matrix3d* covarian
   if (!has_sigma_) return false;
   *covariance = Eigen::Matrix3d::Zero();
   if (!random_point_covariance_at(*sensor_, c.p_in_cam, cloud_.sigma_px[i], 0.0, covariance)) {
-    ++jacobian_failures_;
+    record_failure(i);
     return false;
   }
   return true;
@@ -57,11 +57,17 @@ bool CloudPointTerms::calibration_jacobian(std::size_t i,
   const CameraPoint c = camera_point(i);
   const auto jac = point_jacobian_at(*sensor_, c.p_in_cam, c.stage_position_mm, true);
   if (!jac) {
-    ++jacobian_failures_;
+    record_failure(i);
     return false;
   }
   *jacobian = jac->d_p_d_sensor;
   return true;
+}
+
+void CloudPointTerms::record_failure(std::size_t i) {
+  if (failed_.empty()) failed_.assign(cloud_.xyz.size(), 0);
+  if (!failed_[i]) ++jacobian_failures_;
+  failed_[i] = 1;
 }
 
 double CloudPointTerms::finish(const std::string& what, double max_stripe_mismatch_px) {

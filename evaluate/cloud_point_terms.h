@@ -35,7 +35,8 @@ class CloudPointTerms {
 
   // Point i: its random covariance into *covariance (false: none), ∂p/∂θ into *jacobian (3 × N,
   // with the calibration term; left untouched and false returned otherwise or on failure, which
-  // finish() reports). Records the stripe mismatch of point i.
+  // finish() reports, counting each failed point once however often it is asked for). Records
+  // the stripe mismatch of point i.
   bool random_covariance(std::size_t i, Eigen::Matrix3d* covariance);
   bool calibration_jacobian(std::size_t i, Eigen::Matrix<double, 3, Eigen::Dynamic>* jacobian);
 
@@ -49,6 +50,7 @@ class CloudPointTerms {
     double stage_position_mm;
   };
   CameraPoint camera_point(std::size_t i);
+  void record_failure(std::size_t i);
 
   const PointCloud& cloud_;
   const SheetOfLightSensor* sensor_;
@@ -57,7 +59,8 @@ class CloudPointTerms {
   std::string random_source_ = "none";
   std::vector<double> mismatch_px_;
   std::vector<char> mismatch_done_;
-  std::size_t jacobian_failures_ = 0;
+  std::size_t jacobian_failures_ = 0;  // distinct points
+  std::vector<char> failed_;           // per point, allocated at the first failure
 };
 
 }  // namespace tracemet

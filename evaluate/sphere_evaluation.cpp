@@ -124,21 +124,6 @@ SphereEvaluation evaluate_spheres(const PointCloud& cloud, const ArtefactCertifi
   CloudPointTerms terms(cloud, sensor);
   summary.random_source = terms.random_source();
   const int n_theta = terms.calibration_parameters();
-  // A sphere's point terms, fetched once for P_F and the fit (CloudPointTerms counts every failed
-  // fetch): per cloud vertex -1 not fetched, 0 none, 1 in the cache.
-  std::vector<Eigen::Matrix3d> covariance_cache;
-  std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>> jacobian_cache;
-  std::vector<signed char> cached_covariance, cached_jacobian;
-  auto random_covariance = [&](std::size_t i, Eigen::Matrix3d* c) {
-    if (cached_covariance.empty() || cached_covariance[i] < 0) return terms.random_covariance(i, c);
-    if (cached_covariance[i] == 1) *c = covariance_cache[i];
-    return cached_covariance[i] == 1;
-  };
-  auto calibration_jacobian = [&](std::size_t i, Eigen::Matrix<double, 3, Eigen::Dynamic>* j) {
-    if (cached_jacobian.empty() || cached_jacobian[i] < 0) return terms.calibration_jacobian(i, j);
-    if (cached_jacobian[i] == 1) *j = jacobian_cache[i];
-    return cached_jacobian[i] == 1;
-  };
   if (!ball_bar) {
     SphereFit& f = fits[0];
     std::vector<bool> taken(pts.size(), false);
@@ -162,22 +147,14 @@ SphereEvaluation evaluate_spheres(const PointCloud& cloud, const ArtefactCertifi
     std::vector<Eigen::Matrix3d> covariances;
     ProbingFormCalibration calibration;
     sphere_points.reserve(f.indices.size());
-    covariance_cache.resize(pts.size());
-    cached_covariance.assign(pts.size(), -1);
     const bool with_calibration = terms.calibration_term() && certificate.form;
-    if (with_calibration) {
-      jacobian_cache.resize(pts.size());
-      cached_jacobian.assign(pts.size(), -1);
-      calibration.covariance = sensor->covariance;
-    }
+    if (with_calibration) calibration.covariance = sensor->covariance;
+    Eigen::Matrix3d c;
+    Eigen::Matrix<double, 3, Eigen::Dynamic> j;
     for (std::size_t i : f.indices) {
       sphere_points.push_back(pts[i]);
-      cached_covariance[i] = terms.random_covariance(i, &covariance_cache[i]) ? 1 : 0;
-      if (cached_covariance[i] == 1) covariances.push_back(covariance_cache[i]);
-      if (with_calibration) {
-        cached_jacobian[i] = terms.calibration_jacobian(i, &jacobian_cache[i]) ? 1 : 0;
-        if (cached_jacobian[i] == 1) calibration.point_jacobians.push_back(jacobian_cache[i]);
-      }
+      if (terms.random_covariance(i, &c)) covariances.push_back(c);
+      if (with_calibration && terms.calibration_jacobian(i, &j)) calibration.point_jacobians.push_back(j);
     }
     if (covariances.size() != sphere_points.size()) covariances.clear();
     // A point that cannot be differentiated fails the evaluation in terms.finish().
@@ -230,8 +207,8 @@ SphereEvaluation evaluate_spheres(const PointCloud& cloud, const ArtefactCertifi
     for (std::size_t k = 0; k < f.indices.size(); ++k) {
       const Eigen::Matrix<double, 4, 3> g = f.parameter_gradient(pts, k);
       Eigen::Matrix3d cov;
-      if (random_covariance(f.indices[k], &cov)) prop += g * cov * g.transpose();
-      if (calibration_jacobian(f.indices[k], &d_p_d_theta)) sens += g * d_p_d_theta;
+      if (terms.random_covariance(f.indices[k], &cov)) prop += g * cov * g.transpose();
+      if (terms.calibration_jacobian(f.indices[k], &d_p_d_theta)) sens += g * d_p_d_theta;
     }
     v_prop[s] = prop;
     v_a[s] = f.type_a_covariance();

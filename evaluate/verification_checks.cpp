@@ -210,6 +210,7 @@ std::vector<CheckOutcome> sphere_check_outcomes(const Json& sphere_result, const
               {"certified_form_mm", f.number("certified_mm")},
               {"u_random_mm", u.number("random")},
               {"u_artefact_mm", u.number("artefact")},
+              {"u_calibration_mm", u.number("calibration")},
               {"noise_bias_mm", mc.number("noise_bias_mm")},
               {"rms_mm", f.number("rms_mm")},
               {"points_used", f.number("points_used")},
